@@ -6,7 +6,7 @@ notifies its observers. The public :meth:`CouplingAlgorithm.step` owns the step 
 status checks and the notifications; subclasses write ``_step_impl`` (template method).
 
 ``gauss-seidel`` (default)
-    Vehicle first with the deck motion predicted to the step end (coupling.md): set the bridge's
+    Vehicle first, the deck motion predicted to the step end (docs/coupling.md): set the bridge's
     contact positions for ``t_{n+1}``, read the deck motion there (feedthrough), predict
     ``z + h ż + h²/2 z̈``, ``ż + h z̈``, ``z̈``, add the irregularity at ``t_{n+1}``, step the
     vehicles, hand their ``F*_s`` plus the irregularity part of the wheelset inertia to the

@@ -1,6 +1,6 @@
 """Train layout and time grid, shared by every engine (co-simulation and monolithic).
 
-Geometry (model.md, interfaces.md): ``x`` runs along the track in the direction of travel, ``x = 0``
+Geometry (docs/model.md): ``x`` runs along the track in the direction of travel, ``x = 0``
 is the first abutment. Car ``i`` (1 = front) has its front end at
 ``x_front − Σ_{j<i} L_c,j`` (``x_front − (i−1)·L_c`` for equal cars); its body centre is
 ``L_c/2`` behind its front, its bogie centres at ``±s`` about the body centre and its wheelsets at

@@ -1,6 +1,6 @@
 """Response channels and the observers that record them.
 
-A *channel* is one scalar response history with a public name (interfaces.md):
+A *channel* is one scalar response history with a public name (docs/interfaces.md):
 ``bridge.span{s}.mid.{z,az,y,ay,roll}``, ``car{i}.body.{y,roll,yaw,z,pitch,ay,aroll,ayaw,az,apitch}``,
 ``car{i}.bogie{j}.*`` (same ten), ``car{i}.wheelset{k}.{Fz,Fy,Mx}`` (total wheel forces on the rail,
 wheelset inertia included). :func:`channel_catalogue` lists them with unit, description and the

@@ -1,4 +1,4 @@
-"""HDF5 result files, exactly as ``shared/spec/interfaces.md`` lays them out.
+"""HDF5 result files, exactly as ``docs/interfaces.md`` lays them out.
 
 Root attributes: ``study`` (the study as TOML text), ``version``, ``engine``, ``coupling``,
 ``wall_time`` [s]. Datasets: ``time`` ``(n_points,)`` [s], ``front_position`` ``(n_points,)`` [m],

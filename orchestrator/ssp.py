@@ -2,7 +2,7 @@
 
 The archive holds ``SystemStructure.ssd`` and ``resources/Vehicle.fmu``, ``resources/Bridge.fmu``:
 one ``Vehicle`` component per car (``car1``…) with the study's parameters (``x0`` from the train
-layout, ``speed``), one ``Bridge`` component, and the one-to-one connections of interfaces.md:
+layout, ``speed``), one ``Bridge`` component, and the one-to-one connections of docs/interfaces.md:
 
 * ``car{i}.wheelset[k].{x, Fy_s, Mx_s, Fz_s, m, J}`` → ``bridge.contact[c].{x, Fy, Mx, Fz, m, J}``
 * ``bridge.contact[c].{y, roll, z, vy, vroll, vz, ay, aroll, az}`` → ``car{i}.wheelset[k].*``

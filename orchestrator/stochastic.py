@@ -12,7 +12,7 @@ samples not yet marked ``done`` are computed. An existing file written for anoth
 set, point count or seed is refused with the differing settings named (``overwrite=True``
 replaces it).
 
-File layout added to ``shared/spec/interfaces.md``'s (all under the same file):
+File layout added to ``docs/interfaces.md``'s (all under the same file):
 
 * root attributes: ``method`` (``"pdem"`` or ``"mcs"``), ``point_set``, ``n_samples``,
   ``point_seed`` (-1: none), ``samples_wall_time`` [s] (the deterministic runs, summed over

@@ -46,7 +46,7 @@ __all__ = [
     "dump_toml",
 ]
 
-#: The FMI parameter names of ``Vehicle.fmu`` a car type defines (interfaces.md), SI units.
+#: The FMI parameter names of ``Vehicle.fmu`` a car type defines (docs/interfaces.md), SI units.
 CAR_PARAMETERS: tuple[str, ...] = VehicleParams.names()
 
 #: Irregularity case → the fields (rows of ``TrackIrregularity.evaluate``) it excites.
@@ -58,7 +58,7 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "all": ("alignment", "cross_level", "vertical"),
 }
 PSD_NAMES = ("german-low", "german-high")
-#: At least this many time steps per period of the shortest excited wavelength (model.md).
+#: At least this many time steps per period of the shortest excited wavelength (docs/model.md).
 STEPS_PER_SHORTEST_PERIOD = 20
 MAX_SPEED_KMH = 600.0
 
@@ -115,7 +115,7 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class BridgeConfig:
-    """The bridge, in the ``Bridge.fmu`` parameter names (interfaces.md); SI units.
+    """The bridge, in the ``Bridge.fmu`` parameter names (docs/interfaces.md); SI units.
 
     ``n_modes`` is ``None`` to keep the FMU's own default (0 = full FE).
     """
@@ -152,7 +152,7 @@ class BridgeConfig:
 
 @dataclass(frozen=True)
 class TrackConfig:
-    """Rail irregularity and its non-stationary modulation (model.md, Eq. 21)."""
+    """Rail irregularity and its non-stationary modulation (docs/model.md, Eq. 21)."""
 
     irregularity: str
     psd: str

@@ -4,7 +4,7 @@ For each representative point ``θ_q`` with response history ``X_q(t)`` and rate
 ``Ẋ_q(t)``, :func:`solve` integrates ``∂p_q/∂t + Ẋ_q(t) ∂p_q/∂x = 0`` from
 ``p_q(x, t₀) = δ(x − X_q(t₀))`` and sums ``p = Σ_q P_q p_q`` (Eq. 31).
 
-Scheme (``shared/spec/pdem.md``): the two-sided TVD form of the modified Lax–Wendroff
+Scheme (``docs/pdem.md``): the two-sided TVD form of the modified Lax–Wendroff
 scheme, with ``λ = Δt/Δx``, ``c = λ a`` (the rate at the start of the (sub-)step),
 ``Δ_{j+½} = p_{j+1} − p_j``::
 

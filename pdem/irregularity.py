@@ -8,7 +8,7 @@ Amplitudes
 ----------
 The process has exactly the target one-sided PSD ``G`` on the band, for any N, iff
 ``A_i = √(2 G(Ω_i) / p_i(Ω_i))`` with ``p_i`` the density of ``Ω_i`` in its sub-band
-(``shared/spec/pdem.md``):
+(``docs/pdem.md``):
 
 * ``placement="omega"``: ``Ω_i`` uniform in the sub-band, ``A_i = √(2 G ΔΩ_i)``;
 * ``placement="wavelength"`` (the paper's Eq. 19 with its sign corrected to a minus,

@@ -8,7 +8,7 @@ cross-level angle), so that the variance of the field over a band is
 Which constants ship, and why
 -----------------------------
 * German high-speed spectra (low and high interference): the constants are the ones
-  fixed by the project's model specification (``shared/spec/model.md``, section
+  fixed by the project's model description (``docs/model.md``, section
   "Track and the wheel–rail interface"). Their primary source, the ORE B176 /
   Deutsche Bundesbahn report, is not publicly retrievable; the values agree with
   every independent secondary implementation consulted (Chinese and European
@@ -48,7 +48,7 @@ __all__ = [
 #: Irregularity fields in their canonical order (rows of every irregularity array).
 FIELDS: tuple[str, str, str] = ("alignment", "cross_level", "vertical")
 
-#: Half the lateral distance between the wheel–rail contact points [m] (model.md).
+#: Half the lateral distance between the wheel–rail contact points [m] (docs/model.md).
 HALF_GAUGE_B_M = 0.75
 
 
@@ -187,7 +187,7 @@ class GermanHighSpeedPSD(RationalPSD):
     [rad²/(rad/m)], i.e. the height-difference spectrum divided by ``b²``,
     ``b = 0.75`` m.
 
-    Constants (source: ``shared/spec/model.md``; ORE B176 not retrievable, values
+    Constants (source: ``docs/model.md``; ORE B176 not retrievable, values
     agree with independent secondary implementations):
     ``Ωc = 0.8246``, ``Ωr = 0.0206``, ``Ωs = 0.4380`` rad/m;
     low interference ``A_v = 4.032e-7``, ``A_a = 2.119e-7`` m²·rad/m;
@@ -200,11 +200,11 @@ class GermanHighSpeedPSD(RationalPSD):
         Interference level, default ``"low"``.
     """
 
-    OMEGA_C = 0.8246  # rad/m, model.md
-    OMEGA_R = 0.0206  # rad/m, model.md
-    OMEGA_S = 0.4380  # rad/m, model.md
-    A_V = {"low": 4.032e-7, "high": 1.080e-6}  # m²·rad/m, model.md
-    A_A = {"low": 2.119e-7, "high": 6.125e-7}  # m²·rad/m, model.md
+    OMEGA_C = 0.8246  # rad/m, docs/model.md
+    OMEGA_R = 0.0206  # rad/m, docs/model.md
+    OMEGA_S = 0.4380  # rad/m, docs/model.md
+    A_V = {"low": 4.032e-7, "high": 1.080e-6}  # m²·rad/m, docs/model.md
+    A_A = {"low": 2.119e-7, "high": 6.125e-7}  # m²·rad/m, docs/model.md
 
     def __init__(self, field: str = "vertical", level: str = "low") -> None:
         if field not in FIELDS:

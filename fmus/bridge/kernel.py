@@ -84,13 +84,13 @@ class BridgeParams:
     I_0 : float
         Polar second moment of area [m⁴] (Table 1: 96.8 m⁴).
     rho : float
-        Density [kg/m³] (assumption, model.md: 2500; area ``A = m/ρ``, torsional mass moment
+        Density [kg/m³] (assumption, docs/model.md: 2500; area ``A = m/ρ``, torsional mass moment
         per length ``ρ I_0``).
     E : float
-        Young's modulus [Pa] for the axial stiffness ``E A`` (assumption, model.md: 34.5 GPa).
+        Young's modulus [Pa] for the axial stiffness ``E A`` (assumption, docs/model.md: 34.5 GPa).
     damping_ratio : float
         Rayleigh damping ratio at the first two vertical bending modes of a span (assumption,
-        model.md: 1 %, EN 1991-2 Table 6.6).
+        docs/model.md: 1 %, EN 1991-2 Table 6.6).
     e : float
         Track eccentricity [m]: lever of vertical forces and motion (paper Eq. 12e: 2.5 m).
     h4 : float

@@ -2,7 +2,7 @@
 
 A thin layer: parameters, inputs and outputs live in one :class:`RealTable`; ``do_step`` hands the
 contact inputs to :class:`BridgeKernel` and copies its outputs back. Variable names are the public
-contract of ``shared/spec/interfaces.md``; ``fmus/bridge/README.md`` lists them with units.
+contract of ``docs/interfaces.md``; ``fmus/bridge/README.md`` lists them with units.
 """
 
 from __future__ import annotations

@@ -194,7 +194,7 @@ class VehicleParams:
 
 
 # ICE-3, paper Table 2 ("Major parameters of the vehicle"). Stiffnesses are printed in kN/m but are
-# N/m (model spec: 1.04e9 N/m would put bogie bounce near 180 Hz); dampings are kN s/m as printed.
+# N/m (docs/model.md: 1.04e9 N/m would put bogie bounce near 180 Hz); dampings are kN s/m as printed.
 TRACTOR = VehicleParams(
     m_c=48_000.0,      # Table 2, M_c, mass of body [kg]
     J_cx=115_000.0,    # Table 2, roll mass moment of body [kg m²]

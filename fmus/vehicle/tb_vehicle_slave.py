@@ -3,7 +3,7 @@
 A thin layer over :mod:`fmus.vehicle.kernel`: every Real variable lives in one
 :class:`RealTable`; ``do_step`` copies the 36 wheelset inputs in with one fancy index, steps the
 kernel, and copies the 58 time-varying outputs out with one fancy index. The variable names are the
-public contract of ``shared/spec/interfaces.md``; ``fmus/vehicle/README.md`` lists them all.
+public contract of ``docs/interfaces.md``; ``fmus/vehicle/README.md`` lists them all.
 
 Behaviour at the FMI boundary:
 

@@ -45,7 +45,7 @@ def test_bending_frequencies_match_euler_bernoulli(full_fe, n):
 
 
 def test_first_vertical_frequency_is_table_1_value_not_5_12_hz(full_fe):
-    # (π/2L²) √(EI_y/m) = 6.325 Hz from Table 1 (model.md); the paper's text says 5.12 Hz.
+    # (π/2L²) √(EI_y/m) = 6.325 Hz from Table 1 (docs/model.md); the paper's text says 5.12 Hz.
     f1 = full_fe.modes().of_kind("vertical")[0]
     assert f1 == pytest.approx(np.pi / (2 * L**2) * np.sqrt(P0.EI_y / P0.m), rel=1e-5)
     assert abs(f1 - 5.12) > 1.0

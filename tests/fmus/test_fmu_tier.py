@@ -1,7 +1,7 @@
 """The built FMUs, driven by FMPy, by libcosim and by a non-Python host (ecos).
 
 These tests build ``Vehicle.fmu`` and ``Bridge.fmu`` into a temporary folder and check them against
-the FMI standard (FMPy's validation), the public variable names of ``shared/spec/interfaces.md``,
+the FMI standard (FMPy's validation), the public variable names of ``docs/interfaces.md``,
 closed-form checks (static wheel loads, train positions) and the in-process slaves.
 """
 
@@ -57,7 +57,7 @@ def test_fmu_passes_fmpy_validation(fmus_dir, name):
 
 
 def test_vehicle_interface_names(vehicle_fmu):
-    # shared/spec/interfaces.md, "Vehicle.fmu"
+    # docs/interfaces.md, "Vehicle.fmu"
     v = variables(vehicle_fmu)
     params = ["m_c", "J_cx", "J_cy", "J_cz", "m_t", "J_tx", "J_ty", "J_tz", "m_w", "J_wx",
               "k1z", "k1y", "c1z", "c1y", "k2z", "k2y", "c2z", "c2y",
@@ -77,7 +77,7 @@ def test_vehicle_interface_names(vehicle_fmu):
 
 
 def test_bridge_interface_names(bridge_fmu):
-    # shared/spec/interfaces.md, "Bridge.fmu"; Nc = 32 by default
+    # docs/interfaces.md, "Bridge.fmu"; Nc = 32 by default
     v = variables(bridge_fmu)
     params = ["n_spans", "span_length", "n_elements", "m", "EI_y", "EI_z", "GI_t", "I_0", "rho",
               "E", "damping_ratio", "e", "h4", "n_modes"]

@@ -1,4 +1,4 @@
-"""`trainbridge modes`: the report against closed forms and the model spec's figures."""
+"""`trainbridge modes`: the report against closed forms and the figures of docs/model.md."""
 
 import math
 
@@ -15,7 +15,7 @@ def default_report():
 
 
 def test_bridge_first_vertical_is_the_table1_value_not_the_papers(default_report):
-    # f1 = (π/2L²)√(EI_y/m) with Table 1 (model.md): 6.33 Hz; the paper's text says 5.12 Hz.
+    # f1 = (π/2L²)√(EI_y/m) with Table 1 (docs/model.md): 6.33 Hz; the paper says 5.12 Hz.
     f1 = math.pi / (2 * 32.0**2) * math.sqrt(377.4e9 / 22197.2)
     first = default_report["bridge"]["modes"]["vertical"][0]
     assert first["frequency_hz"] == pytest.approx(f1, rel=1e-4)
@@ -29,7 +29,7 @@ def test_bridge_modes_match_closed_forms(default_report):
         first = modes[kind][0]
         # 20 elements: cubic bending elements converge as h⁴, linear torsion elements as h²
         assert first["frequency_hz"] == pytest.approx(first["closed_form_hz"], rel=rel), kind
-    # first lateral 17.7 Hz and first torsional ≈ 17 Hz (model.md)
+    # first lateral 17.7 Hz and first torsional ≈ 17 Hz (docs/model.md)
     assert modes["lateral"][0]["frequency_hz"] == pytest.approx(17.7, abs=0.05)
     assert modes["torsional"][0]["frequency_hz"] == pytest.approx(17.1, abs=0.1)
 
@@ -40,7 +40,7 @@ def test_cars_grouped_and_tractor_bounce_near_spec(default_report):
     tractor = groups[(1, 8)]
     bounce = [m["frequency_hz"] for m in tractor if m["type"] == "body bounce"]
     pitch = [m["frequency_hz"] for m in tractor if m["type"] == "body pitch"]
-    # uncoupled estimates of model.md: body bounce ≈ 0.84 Hz, pitch ≈ 0.97 Hz
+    # uncoupled estimates of docs/model.md: body bounce ≈ 0.84 Hz, pitch ≈ 0.97 Hz
     assert bounce == [pytest.approx(0.84, abs=0.01)]
     assert pitch == [pytest.approx(0.97, abs=0.01)]
     assert len(tractor) == 15

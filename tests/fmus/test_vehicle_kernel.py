@@ -48,7 +48,7 @@ def rigid_motion(p, Y, Z, roll, pitch, yaw):
 
 
 def test_presets_read_table_2_stiffness_as_n_per_m():
-    # model spec: primary vertical 1.04e6 N/m per side (tractor), damping 5e4 N s/m as printed.
+    # docs/model.md: primary vertical 1.04e6 N/m per side (tractor), damping 5e4 N s/m as printed.
     assert TRACTOR.k1z == 1.04e6 and TRACTOR.c1z == 5.0e4
     assert TRAILER.k1z == 7.0e5 and TRAILER.k2y == 5.6e5
     # Table 2: roll of body 115 000 / 100 000, bogie roll 3200 / 2400, h3 = -0.05 / 0.10.
@@ -286,7 +286,7 @@ def _by_description(modes, text):
 
 
 def test_tractor_frequencies_near_model_spec_estimates():
-    """model.md: body bounce ≈ 0.84, pitch ≈ 0.97, bogie bounce ≈ 6.3, bogie pitch ≈ 4.8 Hz.
+    """docs/model.md: body bounce ≈ 0.84, pitch ≈ 0.97, bogie bounce ≈ 6.3, pitch ≈ 4.8 Hz.
 
     These are uncoupled estimates, computed here in closed form: the body on the series springs
     of a massless bogie, a bogie under a fixed body. Coupling to the neglected mass shifts the
@@ -303,7 +303,7 @@ def test_tractor_frequencies_near_model_spec_estimates():
     body_pitch = math.sqrt(2 * k_series * p.s**2 / p.J_cy) / two_pi
     bogie_bounce = math.sqrt((kp + ks) / p.m_t) / two_pi
     bogie_pitch = math.sqrt(kp * p.d**2 / p.J_ty) / two_pi
-    # the closed forms reproduce the spec's figures
+    # the closed forms reproduce the figures of docs/model.md
     assert (round(body_bounce, 2), round(body_pitch, 2)) == (0.84, 0.97)
     assert (round(bogie_bounce, 1), round(bogie_pitch, 1)) == (6.3, 4.8)
     (f_bb,) = _by_description(modes, "body bounce")

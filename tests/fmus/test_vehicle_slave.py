@@ -9,7 +9,7 @@ from fmus.slave_support import FmiInputError
 from fmus.vehicle import kernel
 from fmus.vehicle.tb_vehicle_slave import Vehicle
 
-# shared/spec/interfaces.md, "Vehicle.fmu": the public names, written out here independently.
+# docs/interfaces.md, "Vehicle.fmu": the public names, written out here independently.
 PARAMETERS = [
     "m_c", "J_cx", "J_cy", "J_cz", "m_t", "J_tx", "J_ty", "J_tz", "m_w", "J_wx",
     "k1z", "k1y", "c1z", "c1y", "k2z", "k2y", "c2z", "c2y",

@@ -1,6 +1,6 @@
 """The co-simulation master on the built FMUs: coupling algorithms, failures, reuse.
 
-Reference figures: ``shared/spec/coupling.md`` measured, on a reduced copy of this problem against
+Reference figures: ``docs/coupling.md`` measured, on a reduced copy of this problem against
 the monolithic solve, 0.07 % (Gauss-Seidel, predicted deck motion, mass on the bridge) and 17 %
 (Jacobi, zero-order hold) of the peak span-1 mid-span acceleration at 1 ms; the iterative scheme
 converges to the monolithic solution, so it is the reference here.
@@ -45,7 +45,7 @@ def test_iterative_converges(smooth_runs):
 
 def test_gauss_seidel_close_to_iterative(smooth_runs):
     ref, gs = smooth_runs["iterative"], smooth_runs["gauss-seidel"]
-    # coupling.md: 0.001 % (deflection) and 0.07 % (acceleration) of peak at 1 ms
+    # docs/coupling.md: 0.001 % (deflection) and 0.07 % (acceleration) of peak at 1 ms
     assert _err(ref.channels["bridge.span1.mid.z"], gs.channels["bridge.span1.mid.z"]) < 0.01
     assert _err(ref.channels["bridge.span1.mid.az"], gs.channels["bridge.span1.mid.az"]) < 0.5
     assert _err(ref.channels["car1.body.az"], gs.channels["car1.body.az"]) < 0.5
@@ -55,7 +55,7 @@ def test_gauss_seidel_close_to_iterative(smooth_runs):
 
 
 def test_jacobi_zero_order_hold_errs_on_acceleration(smooth_runs):
-    # coupling.md: Jacobi with zero-order hold errs by ~17 % of peak on the deck acceleration
+    # docs/coupling.md: Jacobi with zero-order hold errs by ~17 % of peak on the deck acceleration
     ref, jac = smooth_runs["iterative"], smooth_runs["jacobi"]
     assert 5.0 < _err(ref.channels["bridge.span1.mid.az"], jac.channels["bridge.span1.mid.az"])
     assert _err(ref.channels["bridge.span1.mid.z"], jac.channels["bridge.span1.mid.z"]) < 2.0

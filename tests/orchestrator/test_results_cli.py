@@ -1,4 +1,4 @@
-"""Result files (HDF5 layout of interfaces.md), the `run` command end to end, resumable writing."""
+"""Result files (layout: docs/interfaces.md), the `run` command end to end, resumable writing."""
 
 import h5py
 import numpy as np

@@ -74,7 +74,7 @@ def test_default_is_the_papers_case():
     assert s.train.car_types == ("tractor",) + ("trailer",) * 6 + ("tractor",)
     assert s.train.speed_kmh == 240.0
     assert s.train.cars[0]["m_c"] == 48000.0 and s.train.cars[1]["m_c"] == 44000.0  # Table 2
-    assert s.train.cars[0]["k1z"] == 1.04e6  # Table 2 "kN/m" read as N/m (model.md)
+    assert s.train.cars[0]["k1z"] == 1.04e6  # Table 2 "kN/m" read as N/m (docs/model.md)
     assert s.bridge.length == 96.0
     assert s.track.irregularity == "vertical"
     assert s.coupling.name == "gauss-seidel"

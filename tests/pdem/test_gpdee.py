@@ -17,7 +17,7 @@ OM_LO, OM_HI = 5 * np.pi / 4, 7 * np.pi / 4
 
 
 def _free_vibration(n=101, dt=1e-3, t_end=1.0):
-    """Benchmark 1 of pdem.md: x = cos(ω t), ω ~ U(5π/4, 7π/4), equal-probability midpoints."""
+    """docs/pdem.md, benchmark 1: x = cos(ω t), ω ~ U(5π/4, 7π/4), equal-probability midpoints."""
     om = OM_LO + (np.arange(n) + 0.5) * (OM_HI - OM_LO) / n
     t = np.arange(int(round(t_end / dt)) + 1) * dt
     x = np.cos(np.outer(om, t))
@@ -26,7 +26,7 @@ def _free_vibration(n=101, dt=1e-3, t_end=1.0):
 
 
 def _exact_density(x, t):
-    # pdem.md, benchmark 1 (x₀ = 1): Σ_k [p_ω((2πk + acos x)/t) + p_ω((2π(k+1) − acos x)/t)] / (t√(1−x²)).
+    # docs/pdem.md, benchmark 1 (x₀ = 1): Σ_k [p_ω((2πk + acos x)/t) + p_ω((2π(k+1) − acos x)/t)] / (t√(1−x²)).
     def p_om(w):
         return ((w >= OM_LO) & (w <= OM_HI)) / (OM_HI - OM_LO)
 
@@ -46,7 +46,7 @@ def test_free_vibration_l1_error_superbee():
     res = solve(x, a, t, p, grid=_cfl_grid(), limiter="superbee")
     assert res.substeps.max() == 1  # the grid was built for Courant 0.95
     l1 = np.sum(np.abs(res.pdf[-1] - _exact_density(res.grid, 1.0))) * res.dx
-    # pdem.md: about 0.025 is reachable (measured 0.0235).
+    # docs/pdem.md: about 0.025 is reachable (measured 0.0235).
     assert l1 < 0.03
 
 

@@ -37,7 +37,7 @@ def test_ensemble_variance_equals_band_integral(partition, placement):
 
 def test_amplitude_without_density_correction_would_be_detected():
     # Sanity of the test above: uniform-ω amplitudes with wavelength-uniform
-    # frequencies bias the variance by Ω_{i-1}Ω_i/Ω² (pdem.md: about +24 % over 1–80 m).
+    # frequencies bias the variance by Ω_{i-1}Ω_i/Ω² (docs/pdem.md: about +24 % over 1–80 m).
     model = IrregularityModel(band=(1.0, 80.0), n_components=50, modulate=False)
     lo, hi = model.edges["vertical"][:-1], model.edges["vertical"][1:]
     u = (np.arange(4000) + 0.5) / 4000

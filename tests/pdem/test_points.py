@@ -77,7 +77,7 @@ def test_gp_formula_and_primes():
 
 
 def test_gp_set_known_correlation_weakness():
-    # pdem.md: at n = 300 in 100 dimensions, primes 61 and 449 give |corr| ≈ 0.86.
+    # docs/pdem.md: at n = 300 in 100 dimensions, primes 61 and 449 give |corr| ≈ 0.86.
     x, _ = gp_points(300, 100)
     primes = list(first_primes(100))
     i, j = primes.index(61), primes.index(449)

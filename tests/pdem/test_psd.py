@@ -11,7 +11,7 @@ from pdem.psd import (
     psd_for,
 )
 
-# Reference constants: shared/spec/model.md, "Track and the wheel–rail interface".
+# Reference constants: docs/model.md, "Track and the wheel–rail interface".
 WC, WR, WS, B = 0.8246, 0.0206, 0.4380, 0.75
 AV = {"low": 4.032e-7, "high": 1.080e-6}
 AA = {"low": 2.119e-7, "high": 6.125e-7}

@@ -1,4 +1,4 @@
-"""Benchmark 2 of ``shared/spec/pdem.md``: a linear SDOF from rest under SHF excitation.
+"""Benchmark 2 of ``docs/pdem.md``: a linear SDOF from rest under SHF excitation.
 
 Problem. ``m ẍ + c ẋ + k x = F(t)``, ``x(0) = ẋ(0) = 0``, with ``m = 1 kg``, ``f_n = 2 Hz``,
 ``ζ = 5 %``. The load is a stationary process represented by stochastic harmonic functions
@@ -133,7 +133,7 @@ def _receptance(omega):
 
 
 def _variance_history(psd, band, t, panel_width=1.0, nodes=24):
-    """``σ²(t) = ∫_band G(ω) |I(ω, t)|² dω`` (pdem.md, benchmark 2), Gauss–Legendre in ω.
+    """``σ²(t) = ∫_band G(ω) |I(ω, t)|² dω`` (docs/pdem.md, benchmark 2), Gauss–Legendre in ω.
 
     Why: ``x(t) = ∫₀ᵗ h(τ) F(t − τ) dτ`` and ``E[F(t₁)F(t₂)] = ∫ G(ω) cos(ω(t₁ − t₂)) dω``
     (one-sided G), so ``E[x²] = ∫ G(ω) Re ∫₀ᵗ∫₀ᵗ h(τ₁)h(τ₂) e^{iω(τ₁−τ₂)} dτ₁dτ₂ dω

@@ -1,6 +1,6 @@
 """The generic study driver (pdem.study) on analytic toy models.
 
-The reference is the random-frequency free vibration of ``shared/spec/pdem.md`` (benchmark 1):
+The reference is the random-frequency free vibration of ``docs/pdem.md`` (benchmark 1):
 ``x = x0 cos(ω t)``, ``ω = ω1 + (ω2 − ω1) u``, ``u ~ U(0, 1)``, with the exact moments
 
     E[x] = x0 (sin ω2 t − sin ω1 t) / ((ω2 − ω1) t)
