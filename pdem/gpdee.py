@@ -53,30 +53,50 @@ __all__ = [
 ]
 
 
-def _superbee(r: NDArray) -> NDArray:
-    return np.maximum(0.0, np.maximum(np.minimum(2.0 * r, 1.0), np.minimum(r, 2.0)))
+# Every limiter ψ(r, out=None) writes into ``out`` when given (the solver's preallocated buffer)
+# and returns it; called with ``r`` alone it returns a new array. ``r`` is never modified. The
+# solver and the tests call these same functions (one implementation per limiter).
 
 
-def _minmod(r: NDArray) -> NDArray:
-    return np.maximum(0.0, np.minimum(r, 1.0))
+def _superbee(r: NDArray, out: NDArray | None = None) -> NDArray:
+    # max(0, min(2r, 1), min(r, 2)) written as clip(max(min(2r, 1), r), 0, 2): the same value
+    # for every r (both are 0 for r ≤ 0, 2r, 1, r, 2 on the pieces split at ½, 1, 2), with one
+    # buffer and no temporary; min, max and 2r are exact, so the result is bit-for-bit the same.
+    out = np.multiply(r, 2.0, out=out)
+    np.minimum(out, 1.0, out=out)
+    np.maximum(out, r, out=out)
+    return np.clip(out, 0.0, 2.0, out=out)
 
 
-def _van_leer(r: NDArray) -> NDArray:
+def _minmod(r: NDArray, out: NDArray | None = None) -> NDArray:
+    out = np.minimum(r, 1.0, out=out)
+    return np.maximum(out, 0.0, out=out)
+
+
+def _van_leer(r: NDArray, out: NDArray | None = None) -> NDArray:
     ar = np.abs(r)
-    return (r + ar) / (1.0 + ar)
+    out = np.add(r, ar, out=out)
+    ar += 1.0
+    return np.divide(out, ar, out=out)
 
 
-def _upwind(r: NDArray) -> NDArray:
-    return np.zeros_like(r)
+def _upwind(r: NDArray, out: NDArray | None = None) -> NDArray:
+    if out is None:
+        return np.zeros_like(r)
+    out.fill(0.0)
+    return out
 
 
-def _lax_wendroff(r: NDArray) -> NDArray:
-    return np.ones_like(r)
+def _lax_wendroff(r: NDArray, out: NDArray | None = None) -> NDArray:
+    if out is None:
+        return np.ones_like(r)
+    out.fill(1.0)
+    return out
 
 
 #: Flux limiters ψ(r) by name. "upwind" (ψ ≡ 0) and "lax-wendroff" (ψ ≡ 1, not TVD)
 #: are the two unlimited ends, kept for tests and comparisons.
-LIMITERS: dict[str, Callable[[NDArray], NDArray]] = {
+LIMITERS: dict[str, Callable[..., NDArray]] = {
     "superbee": _superbee,
     "minmod": _minmod,
     "van-leer": _van_leer,
@@ -85,8 +105,12 @@ LIMITERS: dict[str, Callable[[NDArray], NDArray]] = {
 }
 
 
-def limiter_function(name: str) -> Callable[[NDArray], NDArray]:
-    """The limiter ψ registered under ``name`` (underscores read as hyphens)."""
+def limiter_function(name: str) -> Callable[..., NDArray]:
+    """The limiter ψ registered under ``name`` (underscores read as hyphens).
+
+    It is called as ``psi(r)`` or ``psi(r, out=buffer)`` (``r`` and ``buffer`` of one shape); the
+    solver uses the second form, the same function.
+    """
     key = str(name).lower().replace("_", "-")
     if key == "vanleer":
         key = "van-leer"
@@ -180,7 +204,7 @@ class _Stepper:
     fifteen passes over the (n_rows, n_grid) array.
     """
 
-    def __init__(self, n_rows: int, n_grid: int, psi: Callable[[NDArray], NDArray], name: str):
+    def __init__(self, n_rows: int, n_grid: int, psi: Callable[..., NDArray]):
         self.g = n_grid
         self.state = np.zeros((n_rows, n_grid + 4))
         self.d = np.empty((n_rows, n_grid + 3))
@@ -189,22 +213,13 @@ class _Stepper:
         self.t1 = np.empty((n_rows, n_grid + 1))
         self.t2 = np.empty((n_rows, n_grid))
         self.psi = psi
-        self.name = name
 
     @property
     def p(self) -> NDArray:
         return self.state[:, 2:self.g + 2]
 
     def _limit(self, r: NDArray, out: NDArray) -> NDArray:
-        if self.name == "superbee":  # max(0, min(2r, 1), min(r, 2)), in place
-            np.multiply(r, 2.0, out=out)
-            np.minimum(out, 1.0, out=out)
-            np.minimum(r, 2.0, out=r)
-            np.maximum(out, r, out=out)
-            np.maximum(out, 0.0, out=out)
-            return out
-        out[...] = self.psi(r)
-        return out
+        return self.psi(r, out=out)
 
     def step(self, c: NDArray) -> None:
         g = self.g
@@ -300,7 +315,6 @@ def solve(
     if not (0.0 < cfl <= 1.0):
         raise ValueError(f"cfl must lie in (0, 1], got {cfl!r}")
     psi = limiter_function(limiter)
-    limiter_key = next(k for k, v in LIMITERS.items() if v is psi)
     g = uniform_grid(x.min(), x.max(), n_grid, margin) if grid is None else _check_grid(grid)
     n_g = g.size
     dx = float(g[1] - g[0])
@@ -313,7 +327,7 @@ def solve(
         sl = slice(start, min(start + chunk, n_pts))
         xs, as_, ps = x[sl], a[sl], prob[sl]
         m = xs.shape[0]
-        stepper = _Stepper(m, n_g, psi, limiter_key)
+        stepper = _Stepper(m, n_g, psi)
         idx = np.rint((xs[:, 0] - g[0]) / dx).astype(np.int64)
         inside = (idx >= 0) & (idx < n_g)
         stepper.p[np.flatnonzero(inside), idx[inside]] = 1.0 / dx

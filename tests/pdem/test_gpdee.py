@@ -76,7 +76,12 @@ def test_mass_leaving_the_grid_is_reported():
 @pytest.mark.parametrize("name", sorted(LIMITERS))
 def test_limiter_in_sweby_tvd_region_element_by_element(name):
     r = np.linspace(-5.0, 10.0, 30001)
+    r_before = r.copy()
     psi = limiter_function(name)(r)
+    # the solver calls the same function with its buffer: same values, r left alone
+    buffer = np.full_like(r, np.nan)
+    assert limiter_function(name)(r, out=buffer) is buffer
+    assert np.array_equal(buffer, psi) and np.array_equal(r, r_before)
     in_region = np.where(r <= 0, psi == 0, (psi >= 0) & (psi <= np.minimum(2 * r, 2.0)))
     if name == "lax-wendroff":
         assert not in_region.all()  # ψ ≡ 1 is the non-TVD reference
