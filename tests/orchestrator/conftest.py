@@ -15,3 +15,30 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)
     return out
+
+
+#: The default study (the paper's 8-car ICE-3 at 240 km/h over three spans), smooth rail: the
+#: case the cross-engine figures of docs/validation.md are measured on (about 6000 steps).
+DEFAULT_SMOOTH = {"track.irregularity": "none",
+                  "output.channels": ["bridge.span*.mid.*", "car*.body.*", "car1.wheelset*.*"]}
+
+
+@pytest.fixture(scope="session")
+def default_smooth_runs(fmu_dir):
+    """The 8-car default case on a smooth rail, once per session: the three coupling algorithms
+    of the co-simulation and the monolithic solve (about 30 s on an idle machine, mostly the
+    iterative coupling)."""
+    from orchestrator.cosim import CosimEngine
+    from orchestrator.monolithic import MonolithicEngine
+    from orchestrator.study import load_study
+
+    study = load_study(overrides=DEFAULT_SMOOTH)
+    out = {}
+    for name in ("gauss-seidel", "iterative", "jacobi"):
+        engine = CosimEngine(study, fmu_dir=fmu_dir, coupling=name)
+        try:
+            out[name] = engine.run(None)
+        finally:
+            engine.close()
+    out["monolithic"] = MonolithicEngine(study).run(None)
+    return out

@@ -43,15 +43,21 @@ def test_iterative_converges(smooth_runs):
     assert meta["iterations_mean"] > 1.5  # it did iterate where the train is on the bridge
 
 
-def test_gauss_seidel_close_to_iterative(smooth_runs):
-    ref, gs = smooth_runs["iterative"], smooth_runs["gauss-seidel"]
-    # coupling.md: 0.001 % (deflection) and 0.07 % (acceleration) of peak at 1 ms
-    assert _err(ref.channels["bridge.span1.mid.z"], gs.channels["bridge.span1.mid.z"]) < 0.01
-    assert _err(ref.channels["bridge.span1.mid.az"], gs.channels["bridge.span1.mid.az"]) < 0.5
-    assert _err(ref.channels["car1.body.az"], gs.channels["car1.body.az"]) < 0.5
+def test_gauss_seidel_close_to_iterative(default_smooth_runs):
+    """The default coupling against the converged one, on the 8-car default case (smooth rail).
+
+    Measured (% of the iterative peak): span-1 mid-span z 0.0007, az 0.127, car-1 body az 0.090,
+    car-8 body az 0.113, dynamic part of wheelset 1's load 0.88. Tolerances: 0.2 % on
+    the accelerations (margin 1.6 on the largest), 0.002 % on the deflection (margin 2.9),
+    1.5 % on the dynamic wheel load (margin 1.7).
+    """
+    ref, gs = default_smooth_runs["iterative"], default_smooth_runs["gauss-seidel"]
+    assert _err(ref.channels["bridge.span1.mid.z"], gs.channels["bridge.span1.mid.z"]) < 0.002
+    for name in ("bridge.span1.mid.az", "bridge.span3.mid.az", "car1.body.az", "car8.body.az"):
+        assert _err(ref.channels[name], gs.channels[name]) < 0.2, name
     fz_ref = ref.channels["car1.wheelset1.Fz"]
     fz_gs = gs.channels["car1.wheelset1.Fz"]
-    assert _err(fz_ref - fz_ref[0], fz_gs - fz_ref[0]) < 3.0  # dynamic part of the wheel load
+    assert _err(fz_ref - fz_ref[0], fz_gs - fz_ref[0]) < 1.5  # dynamic part of the wheel load
 
 
 def test_jacobi_zero_order_hold_errs_on_acceleration(smooth_runs):
@@ -81,8 +87,9 @@ def test_gauss_seidel_with_irregularity_close_to_iterative(fmu_dir):
         finally:
             engine.close()
     ref, gs = runs["iterative"], runs["gauss-seidel"]
-    assert _err(ref.channels["car1.body.az"], gs.channels["car1.body.az"]) < 1.0
-    assert _err(ref.channels["bridge.span1.mid.az"], gs.channels["bridge.span1.mid.az"]) < 1.0
+    # measured 0.019 % (car body) and 0.058 % (deck) of peak; tolerance 0.2 % (margin 3.4)
+    assert _err(ref.channels["car1.body.az"], gs.channels["car1.body.az"]) < 0.2
+    assert _err(ref.channels["bridge.span1.mid.az"], gs.channels["bridge.span1.mid.az"]) < 0.2
     # the irregularity excites the car body well beyond the smooth-rail response
     assert np.abs(gs.channels["car1.body.az"]).max() > 0.01
 

@@ -105,9 +105,13 @@ def test_smooth_rail_deflection_against_moving_forces():
     z = np.array(z)
     peak_mf = np.abs(z).max()
     peak = np.abs(res.channels["bridge.span1.mid.z"]).max()
-    assert abs(peak - peak_mf) / peak_mf < 0.05
+    # Measured on this, the 8-car default case: peaks 1.0446 mm (vehicles) against 1.0463 mm
+    # (moving forces), −0.17 %; histories within 2.4 % of the peak. Tolerances 0.5 % (margin 2.9)
+    # and 3 % (margin 1.25): a vehicle–bridge interaction of a few per cent is expected, a
+    # static-load error of 1 % (one mass or g wrong) shifts the whole history by 1 % and fails.
+    assert abs(peak - peak_mf) / peak_mf < 0.005
     # the histories follow each other: the train's load pattern is the same
-    assert np.abs(res.channels["bridge.span1.mid.z"] - z).max() < 0.1 * peak_mf
+    assert np.abs(res.channels["bridge.span1.mid.z"] - z).max() < 0.03 * peak_mf
 
 
 def test_batch_equals_single_runs():

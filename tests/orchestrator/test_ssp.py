@@ -2,7 +2,10 @@
 
 libcosim's fixed-step algorithm steps every slave from the values transferred at the end of the
 previous step (zero-order hold); orchestrator's ``jacobi`` mirrors that ordering, so the two must
-agree to round-off; the acceptance bound is 0.1 % of peak.
+agree to round-off. On the 8-car default case (smooth rail, 5977 steps) measured, relative to
+the peak: 7.1e-13 (span-1 mid-span z), 2.2e-11 (az), 1.7e-12 and 3.3e-12 (car 1 and car 8
+body az). Tolerance 1e-9 (margin 46 on the largest): far above the round-off of a few thousand
+steps, far below any difference in the coupling order (Gauss–Seidel differs by 1e-3).
 """
 
 import zipfile
@@ -10,19 +13,15 @@ import zipfile
 import numpy as np
 
 from orchestrator.cli import main
-from orchestrator.cosim import CosimEngine
-from orchestrator.study import load_study
-
-from .conftest import SHORT
 
 
-def test_libcosim_runs_the_export_like_jacobi(tmp_path, capsys, fmu_dir):
+def test_libcosim_runs_the_export_like_jacobi(tmp_path, capsys, fmu_dir, default_smooth_runs):
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
     cfg = tmp_path / "study.toml"
-    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    cfg.write_text('[track]\nirregularity = "none"\n')  # the 8-car default, smooth rail
     ssp = tmp_path / "train_bridge.ssp"
     assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(fmu_dir),
                  "--out", str(ssp)]) == 0
@@ -31,13 +30,8 @@ def test_libcosim_runs_the_export_like_jacobi(tmp_path, capsys, fmu_dir):
         assert {"SystemStructure.ssd", "resources/Vehicle.fmu", "resources/Bridge.fmu"} <= \
             set(z.namelist())
 
-    study = load_study(overrides=SHORT)
-    engine = CosimEngine(study, fmu_dir=fmu_dir, coupling="jacobi")
-    try:
-        ref = engine.run(None)
-        n_steps = engine.grid.n_steps
-    finally:
-        engine.close()
+    ref = default_smooth_runs["jacobi"]
+    n_steps = ref.time.size - 1
 
     execution = CosimExecution.from_ssp_file(str(ssp))
     index = {s.name.decode(): s.index for s in execution.slave_infos()}
@@ -45,8 +39,11 @@ def test_libcosim_runs_the_export_like_jacobi(tmp_path, capsys, fmu_dir):
             for name, i in index.items()}
     observer = CosimObserver.create_time_series(buffer_size=n_steps + 10)
     execution.add_observer(observer)
+    assert sorted(index) == ["bridge"] + [f"car{i}" for i in range(1, 9)]
     probes = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
-              "car1.body.az": ("car1", "body.az")}
+              "bridge.span1.mid.az": ("bridge", "span[1].mid.az"),
+              "car1.body.az": ("car1", "body.az"),
+              "car8.body.az": ("car8", "body.az")}
     for slave, var in probes.values():
         observer.start_time_series(index[slave], refs[slave][var], CosimVariableType.REAL)
     execution.simulate_until(n_steps * 1_000_000)  # libcosim counts integer nanoseconds
@@ -54,7 +51,7 @@ def test_libcosim_runs_the_export_like_jacobi(tmp_path, capsys, fmu_dir):
         _, steps, values = observer.time_series_real_samples(
             index[slave], refs[slave][var], 0, n_steps + 1)
         steps, values = np.asarray(steps), np.asarray(values)
-        assert steps.size > 0.99 * n_steps
+        assert steps.size == n_steps  # every step observed (steps 1..n)
         mine = ref.channels[channel][steps]
         err = np.abs(values - mine).max() / np.abs(ref.channels[channel]).max()
-        assert err < 1e-3, f"{channel}: libcosim vs jacobi differ by {100 * err:.3g} % of peak"
+        assert err < 1e-9, f"{channel}: libcosim vs jacobi differ by {err:.3g} of peak"

@@ -342,8 +342,28 @@ def test_point_set_error_no_worse_than_monte_carlo(bench, name):
     k = t >= T_SKIP_S
     se_var, _ = _standard_error(bench["kurtosis"], N_PDEM)  # 7.6 % at n = 300
     err = var[k] / sigma2[k] - 1.0
-    assert np.max(np.abs(err)) / se_var < SUP_SE
-    assert np.sqrt(np.mean(err**2)) / se_var < RMS_SE
+    sup, rms = np.max(np.abs(err)) / se_var, np.sqrt(np.mean(err**2)) / se_var
+    assert sup < SUP_SE
+    assert rms < RMS_SE
+    # …and against Monte Carlo of the same size, not only its standard error: the MC-4000
+    # ensemble (iid points) split into 13 disjoint ensembles of 300, no extra runs. Measured:
+    # MC-300 rms 0.86–1.30 SE (median 1.07, upper quartile 1.25), sup 2.08–3.64 SE (median
+    # 2.77, upper quartile 2.90); GP rms 0.95, sup 2.73 (7th of 14: a typical MC-300); Sobol
+    # rms 0.68, sup 1.68 (below every MC-300 ensemble). The claim tested: GP at or below the
+    # upper quartile of MC-300 (margins 24 % rms, 6 % sup), Sobol at or below the MC-300 median
+    # (margins 36 % rms, 39 % sup).
+    x_mc, _, _ = bench["mc"]
+    mc = []
+    for j in range(x_mc.shape[0] // N_PDEM):
+        block = x_mc[j * N_PDEM:(j + 1) * N_PDEM]
+        _, var_mc = _weighted_moments(block, np.full(N_PDEM, 1.0 / N_PDEM))
+        e = var_mc[k] / sigma2[k] - 1.0
+        mc.append((np.max(np.abs(e)) / se_var, np.sqrt(np.mean(e**2)) / se_var))
+    mc_sup, mc_rms = np.array(mc).T
+    assert mc_sup.size == 13
+    quantile = 0.5 if name == "sobol" else 0.75
+    assert rms <= np.quantile(mc_rms, quantile)
+    assert sup <= np.quantile(mc_sup, quantile)
 
 
 # --- check (2): PDEM with the GP set ---------------------------------------------------------
