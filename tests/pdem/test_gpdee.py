@@ -95,6 +95,24 @@ def test_limiter_in_sweby_tvd_region_element_by_element(name):
         assert np.all((psi[pos] >= lo - 1e-15) & (psi[pos] <= hi + 1e-15))
 
 
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        # Sweby (1984), LeVeque, *Finite Volume Methods for Hyperbolic Problems* (2002) §6.12:
+        # superbee max(0, min(2r, 1), min(r, 2)); minmod max(0, min(r, 1)); van Leer
+        # (r + |r|)/(1 + |r|); evaluated here by hand at r = −1, 0, ¼, ½, 1, 3/2, 2, 3.
+        ("superbee", [0, 0, 0.5, 1, 1, 1.5, 2, 2]),
+        ("minmod", [0, 0, 0.25, 0.5, 1, 1, 1, 1]),
+        ("van-leer", [0, 0, 0.4, 2 / 3, 1, 1.2, 4 / 3, 1.5]),
+        ("upwind", [0] * 8),
+        ("lax-wendroff", [1] * 8),
+    ],
+)
+def test_limiter_values_from_their_definitions(name, expected):
+    r = np.array([-1.0, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0])
+    np.testing.assert_allclose(limiter_function(name)(r), expected, rtol=1e-15, atol=0)
+
+
 def test_density_moments_equal_weighted_sample_moments():
     x, a, t, p = _free_vibration(n=101)
     res = solve(x, a, t, p, grid=_cfl_grid(half_width=1.3))
