@@ -14,8 +14,9 @@ Run::
                                    [--full]
 
 ``--full`` runs the whole default test suite for every mutation instead of the targeted files
-(about two minutes each). Prints a table of mutation, tests run, caught or not, and the first
-failing test; exits 1 if any mutation survived. It is a benchmark script, not part of CI.
+(stopping at the first failure; up to two minutes each). Prints a table of mutation, caught or
+not, how many tests failed and in which files; exits 1 if any mutation survived. It is a
+benchmark script, not part of CI.
 """
 
 from __future__ import annotations
@@ -153,21 +154,30 @@ def apply(tree: Path, mutation: Mutation) -> None:
     path.write_text(text.replace(mutation.old, mutation.new))
 
 
-def run_tests(tree: Path, tests: tuple[str, ...], cache: Path) -> tuple[bool, str, float]:
-    """Run ``tests`` in the copy. Returns (passed, first failing test or '', seconds)."""
+def run_tests(tree: Path, tests: tuple[str, ...], cache: Path, stop_first: bool = False):
+    """Run ``tests`` in the copy.
+
+    Returns
+    -------
+    passed : bool
+    failed : list of str
+        The failing tests' node ids (at most the first with ``stop_first``).
+    seconds : float
+    """
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree) + os.pathsep + env.get("PYTHONPATH", "")
     env["TRAINBRIDGE_CACHE"] = str(cache)
     env["PYTHONDONTWRITEBYTECODE"] = "1"
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-rf", "-p", "no:cacheprovider", *tests]
+    if stop_first:
+        cmd.insert(3, "-x")
     t0 = time.perf_counter()
     out = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
     seconds = time.perf_counter() - t0
     failed = re.findall(r"^FAILED (\S+)", out.stdout, flags=re.MULTILINE)
     if out.returncode not in (0, 1):  # 2: interrupted/collection error, 4: usage, 5: no tests
-        first = failed[0] if failed else f"pytest exit {out.returncode}: " + out.stdout[-300:]
-        return False, first, seconds
-    return out.returncode == 0, (failed[0] if failed else ""), seconds
+        return False, failed or [f"pytest exit {out.returncode}: " + out.stdout[-300:]], seconds
+    return out.returncode == 0, failed, seconds
 
 
 def check_copy_is_used(tree: Path) -> None:
@@ -203,9 +213,9 @@ def main(argv=None) -> int:
         check_copy_is_used(base)
         suites = sorted({m.tests for m in chosen}) if not args.full else [("tests",)]
         for tests in suites:
-            ok, first, sec = run_tests(base, tests, tmp / "cache-base")
+            ok, failed, sec = run_tests(base, tests, tmp / "cache-base")
             if not ok:
-                raise SystemExit(f"the unmutated copy fails {' '.join(tests)} ({first}): "
+                raise SystemExit(f"the unmutated copy fails {' '.join(tests)} ({failed}): "
                                  "fix that first")
             print(f"unmutated copy passes {' '.join(tests)} ({sec:.0f} s)", flush=True)
         for i, mutation in enumerate(chosen):
@@ -213,19 +223,22 @@ def main(argv=None) -> int:
             shutil.copytree(base, tree)
             apply(tree, mutation)
             tests = ("tests",) if args.full else mutation.tests
-            passed, first, sec = run_tests(tree, tests, tmp / f"cache-{i:02d}")
+            passed, failed, sec = run_tests(tree, tests, tmp / f"cache-{i:02d}",
+                                            stop_first=args.full)
             rows.append({"mutation": mutation.name, "description": mutation.description,
                          "file": mutation.path, "tests": list(tests), "caught": not passed,
-                         "first_failure": first, "seconds": round(sec, 1)})
+                         "n_failed": len(failed), "failed": failed, "seconds": round(sec, 1)})
             print(f"{mutation.name:28s} {'caught' if not passed else 'SURVIVED':9s} "
-                  f"{sec:5.0f} s  {first}", flush=True)
+                  f"{sec:5.0f} s  {len(failed)} failed", flush=True)
             shutil.rmtree(tree)
 
-    print("\n| mutation | file | caught | first failing test |")
-    print("|---|---|---|---|")
+    print("\n| mutation | file | caught | failing tests | test files that fail |")
+    print("|---|---|---|---|---|")
     for r in rows:
+        files = sorted({f.split("::")[0].rsplit("/", 1)[-1] for f in r["failed"]})
         print(f"| {r['mutation']}: {r['description']} | `{r['file']}` | "
-              f"{'yes' if r['caught'] else '**no**'} | `{r['first_failure'] or '-'}` |")
+              f"{'yes' if r['caught'] else '**no**'} | {r['n_failed']} | "
+              f"{', '.join(files) or '-'} |")
     caught = sum(r["caught"] for r in rows)
     print(f"\n{caught} of {len(rows)} mutations caught")
     if args.json:
