@@ -38,6 +38,9 @@ ROOT = Path(__file__).resolve().parents[1]
 VEHICLE_TESTS = ("tests/fmus/test_vehicle_kernel.py", "tests/fmus/test_vehicle_lateral.py")
 BRIDGE_TESTS = ("tests/fmus/test_bridge_kernel.py", "tests/fmus/test_bridge_offnode.py")
 GPDEE_TESTS = ("tests/pdem/test_gpdee.py",)
+#: co-simulation against the monolithic engine under all three irregularity fields (8 cars)
+ENGINE_TESTS = ("tests/orchestrator/test_monolithic_acceptance.py::"
+                "test_cosim_matches_monolithic_all_irregularity_fields",)
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,12 @@ MUTATIONS = (
              "fmus/bridge/kernel.py",
              "        ge = np.floor(u)\n",
              "        ge = np.floor(u) - 1\n", BRIDGE_TESTS),
+    Mutation("irregularity-inertia-z-sign", "co-simulation: sign of the wheelset inertia of the "
+             "vertical profile in the loads handed to the bridge", "orchestrator/interface.py",
+             "loads[:, 2] = m * motion[:, 8]", "loads[:, 2] = -m * motion[:, 8]", ENGINE_TESTS),
+    Mutation("irregularity-inertia-y-sign", "co-simulation: sign of the wheelset inertia of the "
+             "alignment in the loads handed to the bridge", "orchestrator/interface.py",
+             "loads[:, 0] = -m * motion[:, 6]", "loads[:, 0] = m * motion[:, 6]", ENGINE_TESTS),
     Mutation("superbee-plateau", "superbee's plateau min(2r, 1) raised to 1.5",
              "pdem/gpdee.py",
              "    np.minimum(out, 1.0, out=out)\n    np.maximum(out, r, out=out)",

@@ -11,9 +11,12 @@ Measured (largest difference in % of the monolithic peak over the passage):
 |---|---|---|---|---|
 | smooth rail | 0.0007 | 0.127 | 0.090 | 0.113 |
 | vertical profile, seed 5 | 0.0009 | 0.104 | 0.018 | 0.020 |
+| all three fields, seed 5 | 0.0007 | 0.120 | 0.019 | 0.017 |
 
-Tolerance 0.3 % of peak for the accelerations (margin 2.4 on the largest, 0.127 %) and 0.003 %
-for the deflection (margin 3.3).
+and with all three fields (vertical profile, alignment, cross-level) on the lateral side: span-1
+mid-span y 0.046, ay 0.085, roll 0.007; car 1 body ay 0.004, aroll 0.002, ayaw 0.004; wheelset
+1 Fy 0.022, Mx 0.017. Tolerance 0.3 % of peak (margin 2.4 on the largest, 0.127 %) and 0.003 %
+for the vertical deflection (margin 3.3).
 """
 
 import numpy as np
@@ -46,8 +49,13 @@ def test_cosim_matches_monolithic_smooth_rail(default_smooth_runs):
     _check(default_smooth_runs["gauss-seidel"], default_smooth_runs["monolithic"])
 
 
-def test_cosim_matches_monolithic_vertical_profile(fmu_dir):
-    study = load_study(overrides={**DEFAULT_SMOOTH, "track.irregularity": "vertical"})
+LATERAL = ("bridge.span1.mid.y", "bridge.span1.mid.ay", "bridge.span1.mid.roll", "car1.body.ay",
+           "car1.body.aroll", "car1.body.ayaw", "car1.wheelset1.Fy", "car1.wheelset1.Mx")
+
+
+def test_cosim_matches_monolithic_all_irregularity_fields(fmu_dir):
+    """Vertical profile, alignment and cross-level together: the lateral and roll coupling too."""
+    study = load_study(overrides={**DEFAULT_SMOOTH, "track.irregularity": "all"})
     irr = irregularity_sample(study, seed=5)
     cosim = make_engine(study, "cosim", fmu_dir=fmu_dir)
     try:
@@ -55,9 +63,14 @@ def test_cosim_matches_monolithic_vertical_profile(fmu_dir):
     finally:
         cosim.close()
     b = MonolithicEngine(study).run(irr)
-    # the profile really excites the car beyond the smooth-rail response
+    # the fields really excite the car beyond the smooth-rail response (which has no sway)
     assert np.abs(b.channels["car1.body.az"]).max() > 0.05
+    assert np.abs(b.channels["car1.body.ay"]).max() > 0.05
     _check(a, b)
+    for name in LATERAL:
+        ref = b.channels[name]
+        err = 100 * np.abs(a.channels[name] - ref).max() / np.abs(ref).max()
+        assert err < 0.3, f"{name}: {err:.3g} % of peak (tolerance 0.3 %)"
 
 
 def test_iterative_coupling_converges_to_the_monolithic_solve(default_smooth_runs):
