@@ -1,0 +1,541 @@
+/*
+ * FMI 2.0 Co-Simulation plumbing of the native Vehicle FMU (the equations are in model.c).
+ *
+ * vehicle_vars.h is generated at build time (fmus/native.py) from the modelDescription.xml of
+ * the pythonfmu Vehicle: value references VR_<name>, names, start values and kinds of the Real
+ * variables, and the GUID. The behaviour mirrors fmus/vehicle/tb_vehicle_slave.py:
+ *
+ * - every Real lives in one table indexed by value reference;
+ * - parameters may be set until fmi2ExitInitializationMode, which validates them and assembles
+ *   the matrices; outputs are valid in initialization mode (the car at rest under the inputs);
+ * - fmi2DoStep(t, h) takes the inputs as the wheelset motion at t + h; a step size that differs
+ *   from the current one by more than a relative 1e-9 rebuilds the Newmark constants;
+ * - a non-finite value, an unknown value reference, setting an output or a fixed parameter after
+ *   initialization, a bad parameter or a bad step size returns fmi2Error and logs a message that
+ *   names the variable. Nothing here aborts the host.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "model.h"
+#include "vehicle_vars.h"
+
+#define H_DEFAULT 1e-3
+#define H_REL_TOL 1e-9
+#define STATE_MAGIC 0x54425645484e3031ULL /* "TBVEHN01" */
+
+enum { KIND_PARAMETER = 0, KIND_INPUT = 1, KIND_OUTPUT = 2 };
+enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED };
+
+/* Everything fmi2GetFMUstate saves: plain data, no pointers. */
+typedef struct {
+    double r[TB_N_REALS];
+    VehicleModel model;
+    int model_valid;
+    int initialized;
+    int stale; /* parameters or inputs changed before initialization: outputs to refresh */
+    int phase;
+    double speed, x0, offsets[4];
+} InstanceData;
+
+typedef struct {
+    InstanceData d;
+    fmi2CallbackFunctions cb;
+    char *name;
+    int logging_on;
+    char message[512];
+} Instance;
+
+#define WS(k) VR_wheelset_##k##_y, VR_wheelset_##k##_roll, VR_wheelset_##k##_z
+#define WS_V(k) VR_wheelset_##k##_vy, VR_wheelset_##k##_vroll, VR_wheelset_##k##_vz
+#define WS_A(k) VR_wheelset_##k##_ay, VR_wheelset_##k##_aroll, VR_wheelset_##k##_az
+#define WS_F(k) VR_wheelset_##k##_Fy, VR_wheelset_##k##_Mx, VR_wheelset_##k##_Fz
+#define WS_FS(k) VR_wheelset_##k##_Fy_s, VR_wheelset_##k##_Mx_s, VR_wheelset_##k##_Fz_s
+#define BODY_X(b) VR_##b##_y, VR_##b##_roll, VR_##b##_yaw, VR_##b##_z, VR_##b##_pitch
+#define BODY_A(b) VR_##b##_ay, VR_##b##_aroll, VR_##b##_ayaw, VR_##b##_az, VR_##b##_apitch
+
+static const fmi2ValueReference IN_U[TB_N_WHEELSET] = {WS(1), WS(2), WS(3), WS(4)};
+static const fmi2ValueReference IN_V[TB_N_WHEELSET] = {WS_V(1), WS_V(2), WS_V(3), WS_V(4)};
+static const fmi2ValueReference IN_A[TB_N_WHEELSET] = {WS_A(1), WS_A(2), WS_A(3), WS_A(4)};
+static const fmi2ValueReference OUT_F[TB_N_WHEELSET] = {WS_F(1), WS_F(2), WS_F(3), WS_F(4)};
+static const fmi2ValueReference OUT_FS[TB_N_WHEELSET] = {WS_FS(1), WS_FS(2), WS_FS(3), WS_FS(4)};
+static const fmi2ValueReference OUT_X[4] = {VR_wheelset_1_x, VR_wheelset_2_x, VR_wheelset_3_x,
+                                            VR_wheelset_4_x};
+static const fmi2ValueReference OUT_M[4] = {VR_wheelset_1_m, VR_wheelset_2_m, VR_wheelset_3_m,
+                                            VR_wheelset_4_m};
+static const fmi2ValueReference OUT_J[4] = {VR_wheelset_1_J, VR_wheelset_2_J, VR_wheelset_3_J,
+                                            VR_wheelset_4_J};
+static const fmi2ValueReference OUT_DISP[TB_N_FREE] = {BODY_X(body), BODY_X(bogie_1),
+                                                       BODY_X(bogie_2)};
+static const fmi2ValueReference OUT_ACC[TB_N_FREE] = {BODY_A(body), BODY_A(bogie_1),
+                                                      BODY_A(bogie_2)};
+
+/* ---- logging and status ------------------------------------------------------------------- */
+
+static void log_message(Instance *inst, fmi2Status status, const char *category, const char *fmt,
+                        ...) {
+    va_list ap;
+    if (!inst || !inst->cb.logger) return;
+    if (status == fmi2OK && !inst->logging_on) return;
+    va_start(ap, fmt);
+    vsnprintf(inst->message, sizeof(inst->message), fmt, ap);
+    va_end(ap);
+    inst->cb.logger(inst->cb.componentEnvironment, inst->name ? inst->name : "", status, category,
+                    inst->message);
+}
+
+static fmi2Status error(Instance *inst, const char *fmt, ...) {
+    char text[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof(text), fmt, ap);
+    va_end(ap);
+    log_message(inst, fmi2Error, "logStatusError", "%s", text);
+    return fmi2Error;
+}
+
+/* ---- the table and the model -------------------------------------------------------------- */
+
+static void read_params(const InstanceData *d, VehicleParams *p) {
+    p->m_c = d->r[VR_m_c]; p->J_cx = d->r[VR_J_cx]; p->J_cy = d->r[VR_J_cy];
+    p->J_cz = d->r[VR_J_cz]; p->m_t = d->r[VR_m_t]; p->J_tx = d->r[VR_J_tx];
+    p->J_ty = d->r[VR_J_ty]; p->J_tz = d->r[VR_J_tz]; p->m_w = d->r[VR_m_w];
+    p->J_wx = d->r[VR_J_wx]; p->k1z = d->r[VR_k1z]; p->k1y = d->r[VR_k1y];
+    p->c1z = d->r[VR_c1z]; p->c1y = d->r[VR_c1y]; p->k2z = d->r[VR_k2z];
+    p->k2y = d->r[VR_k2y]; p->c2z = d->r[VR_c2z]; p->c2y = d->r[VR_c2y];
+    p->s = d->r[VR_s]; p->d = d->r[VR_d]; p->d1 = d->r[VR_d1]; p->d2 = d->r[VR_d2];
+    p->b = d->r[VR_b]; p->h1 = d->r[VR_h1]; p->h2 = d->r[VR_h2]; p->h3 = d->r[VR_h3];
+    p->L_c = d->r[VR_L_c]; p->g = d->r[VR_g];
+}
+
+static void gather(const InstanceData *d, const fmi2ValueReference *vr, double *out, int n) {
+    int i;
+    for (i = 0; i < n; i++) out[i] = d->r[vr[i]];
+}
+
+static void write_outputs(InstanceData *d, double t) {
+    const VehicleModel *m = &d->model;
+    int i;
+    for (i = 0; i < 4; i++) d->r[OUT_X[i]] = (d->x0 + d->speed * t) - d->offsets[i];
+    for (i = 0; i < TB_N_WHEELSET; i++) {
+        d->r[OUT_F[i]] = m->forces[i];
+        d->r[OUT_FS[i]] = m->forces_s[i];
+    }
+    for (i = 0; i < TB_N_FREE; i++) {
+        d->r[OUT_DISP[i]] = m->z[i];
+        d->r[OUT_ACC[i]] = m->z[30 + i];
+    }
+}
+
+/* Build the model at rest under the current inputs and write the outputs at t = 0. */
+static fmi2Status start(Instance *inst) {
+    InstanceData *d = &inst->d;
+    VehicleParams p;
+    double h = d->model_valid ? d->model.h : H_DEFAULT;
+    double u[TB_N_WHEELSET], v[TB_N_WHEELSET], a[TB_N_WHEELSET];
+    char text[400];
+    int i;
+    read_params(d, &p);
+    if (!(d->r[VR_speed] >= 0.0) || !isfinite(d->r[VR_speed]))
+        return error(inst, "speed must be non-negative, got %.17g m/s", d->r[VR_speed]);
+    if (vehicle_init(&d->model, &p, h, text, sizeof(text))) {
+        d->model_valid = 0;
+        return error(inst, "%s", text);
+    }
+    d->model_valid = 1;
+    d->speed = d->r[VR_speed];
+    d->x0 = d->r[VR_x0];
+    vehicle_offsets(&p, d->offsets);
+    for (i = 0; i < 4; i++) {
+        d->r[OUT_M[i]] = p.m_w;
+        d->r[OUT_J[i]] = p.J_wx;
+    }
+    gather(d, IN_U, u, TB_N_WHEELSET);
+    gather(d, IN_V, v, TB_N_WHEELSET);
+    gather(d, IN_A, a, TB_N_WHEELSET);
+    vehicle_reset(&d->model, u, v, a);
+    write_outputs(d, 0.0);
+    return fmi2OK;
+}
+
+static void restart_data(InstanceData *d) {
+    memset(d, 0, sizeof(*d));
+    memcpy(d->r, TB_REAL_START, sizeof(d->r));
+    d->phase = PHASE_INSTANTIATED;
+}
+
+#define CHECK_INSTANCE(c)                         \
+    Instance *inst = (Instance *)(c);             \
+    if (!inst) return fmi2Error
+
+/* ---- common functions --------------------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    CHECK_INSTANCE(c);
+    (void)nCategories;
+    (void)categories;
+    inst->logging_on = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+    Instance *inst;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (!functions || !functions->logger) return NULL;
+    if (fmuType != fmi2CoSimulation) {
+        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
+                          fmi2Error, "logStatusError",
+                          "this FMU supports co-simulation only (fmuType must be fmi2CoSimulation)");
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, TB_MODEL_GUID) != 0) {
+        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
+                          fmi2Error, "logStatusError",
+                          "fmuGUID does not match the GUID of this binary (" TB_MODEL_GUID ")");
+        return NULL;
+    }
+    inst = (Instance *)calloc(1, sizeof(Instance));
+    if (!inst) return NULL;
+    inst->cb = *functions;
+    inst->logging_on = loggingOn ? 1 : 0;
+    if (instanceName) {
+        inst->name = (char *)malloc(strlen(instanceName) + 1);
+        if (!inst->name) {
+            free(inst);
+            return NULL;
+        }
+        strcpy(inst->name, instanceName);
+    }
+    restart_data(&inst->d);
+    log_message(inst, fmi2OK, "logAll", "instantiated (native C vehicle)");
+    return inst;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Instance *inst = (Instance *)c;
+    if (!inst) return;
+    free(inst->name);
+    free(inst);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined,
+                               fmi2Real stopTime) {
+    CHECK_INSTANCE(c);
+    (void)toleranceDefined;
+    (void)tolerance;
+    (void)startTime;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    if (inst->d.phase != PHASE_INSTANTIATED)
+        return error(inst, "fmi2SetupExperiment is allowed only after fmi2Instantiate");
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    CHECK_INSTANCE(c);
+    if (inst->d.phase != PHASE_INSTANTIATED)
+        return error(inst, "fmi2EnterInitializationMode is allowed only after fmi2Instantiate");
+    inst->d.phase = PHASE_INIT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    fmi2Status status;
+    CHECK_INSTANCE(c);
+    if (inst->d.phase != PHASE_INIT)
+        return error(inst, "fmi2ExitInitializationMode is allowed only in initialization mode");
+    inst->d.stale = 0;
+    status = start(inst);
+    if (status != fmi2OK) return status;
+    inst->d.initialized = 1;
+    inst->d.phase = PHASE_STEP;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    CHECK_INSTANCE(c);
+    inst->d.phase = PHASE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    CHECK_INSTANCE(c);
+    restart_data(&inst->d);
+    return fmi2OK;
+}
+
+/* ---- values ------------------------------------------------------------------------------- */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    size_t i;
+    CHECK_INSTANCE(c);
+    if (nvr == 0) return fmi2OK;
+    if (!vr || !value) return error(inst, "fmi2GetReal: vr and value must not be NULL");
+    if (inst->d.stale) {
+        fmi2Status status;
+        inst->d.stale = 0;
+        status = start(inst);
+        if (status != fmi2OK) return status;
+    }
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= TB_N_REALS)
+            return error(inst, "value reference %u does not exist (0..%d)", (unsigned)vr[i],
+                         TB_N_REALS - 1);
+        value[i] = inst->d.r[vr[i]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    size_t i;
+    CHECK_INSTANCE(c);
+    if (nvr == 0) return fmi2OK;
+    if (!vr || !value) return error(inst, "fmi2SetReal: vr and value must not be NULL");
+    for (i = 0; i < nvr; i++) { /* check everything first: a refused call changes nothing */
+        fmi2ValueReference r = vr[i];
+        if (r >= TB_N_REALS)
+            return error(inst, "value reference %u does not exist (0..%d)", (unsigned)r,
+                         TB_N_REALS - 1);
+        if (TB_REAL_KIND[r] == KIND_OUTPUT)
+            return error(inst, "%s is an output and cannot be set", TB_REAL_NAMES[r]);
+        if (TB_REAL_KIND[r] == KIND_PARAMETER && inst->d.initialized)
+            return error(inst, "%s is a fixed parameter and cannot be set after initialization",
+                         TB_REAL_NAMES[r]);
+        if (!isfinite(value[i]))
+            return error(inst, "%s must be finite, got %g", TB_REAL_NAMES[r], value[i]);
+    }
+    for (i = 0; i < nvr; i++) inst->d.r[vr[i]] = value[i];
+    if (!inst->d.initialized) inst->d.stale = 1;
+    return fmi2OK;
+}
+
+static fmi2Status no_such_type(Instance *inst, const char *call, size_t nvr,
+                               const fmi2ValueReference vr[]) {
+    if (nvr == 0) return fmi2OK;
+    return error(inst, "%s: value reference %u does not exist (the FMU has Real variables only)",
+                 call, vr ? (unsigned)vr[0] : 0u);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+    CHECK_INSTANCE(c);
+    (void)value;
+    return no_such_type(inst, "fmi2GetInteger", nvr, vr);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+    CHECK_INSTANCE(c);
+    (void)value;
+    return no_such_type(inst, "fmi2GetBoolean", nvr, vr);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    CHECK_INSTANCE(c);
+    (void)value;
+    return no_such_type(inst, "fmi2GetString", nvr, vr);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+    CHECK_INSTANCE(c);
+    (void)value;
+    return no_such_type(inst, "fmi2SetInteger", nvr, vr);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+    CHECK_INSTANCE(c);
+    (void)value;
+    return no_such_type(inst, "fmi2SetBoolean", nvr, vr);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    CHECK_INSTANCE(c);
+    (void)value;
+    return no_such_type(inst, "fmi2SetString", nvr, vr);
+}
+
+/* ---- state -------------------------------------------------------------------------------- */
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    InstanceData *copy;
+    CHECK_INSTANCE(c);
+    if (!FMUstate) return error(inst, "fmi2GetFMUstate: FMUstate must not be NULL");
+    copy = (InstanceData *)(*FMUstate ? *FMUstate : malloc(sizeof(InstanceData)));
+    if (!copy) return error(inst, "fmi2GetFMUstate: out of memory");
+    memcpy(copy, &inst->d, sizeof(InstanceData));
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    CHECK_INSTANCE(c);
+    if (!FMUstate) return error(inst, "fmi2SetFMUstate: FMUstate must not be NULL");
+    memcpy(&inst->d, FMUstate, sizeof(InstanceData));
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    CHECK_INSTANCE(c);
+    if (!FMUstate) return fmi2OK;
+    free(*FMUstate);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    CHECK_INSTANCE(c);
+    (void)FMUstate;
+    if (!size) return error(inst, "fmi2SerializedFMUstateSize: size must not be NULL");
+    *size = 2 * sizeof(unsigned long long) + sizeof(InstanceData);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size) {
+    unsigned long long header[2] = {STATE_MAGIC, sizeof(InstanceData)};
+    CHECK_INSTANCE(c);
+    if (!FMUstate || !serializedState) return error(inst, "fmi2SerializeFMUstate: NULL argument");
+    if (size < sizeof(header) + sizeof(InstanceData))
+        return error(inst, "fmi2SerializeFMUstate: size %lu is too small (need %lu)",
+                     (unsigned long)size, (unsigned long)(sizeof(header) + sizeof(InstanceData)));
+    memcpy(serializedState, header, sizeof(header));
+    memcpy(serializedState + sizeof(header), FMUstate, sizeof(InstanceData));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate) {
+    unsigned long long header[2];
+    InstanceData *copy;
+    CHECK_INSTANCE(c);
+    if (!serializedState || !FMUstate)
+        return error(inst, "fmi2DeSerializeFMUstate: NULL argument");
+    if (size != sizeof(header) + sizeof(InstanceData))
+        return error(inst, "fmi2DeSerializeFMUstate: size %lu is not a state of this FMU",
+                     (unsigned long)size);
+    memcpy(header, serializedState, sizeof(header));
+    if (header[0] != STATE_MAGIC || header[1] != sizeof(InstanceData))
+        return error(inst, "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU");
+    copy = (InstanceData *)(*FMUstate ? *FMUstate : malloc(sizeof(InstanceData)));
+    if (!copy) return error(inst, "fmi2DeSerializeFMUstate: out of memory");
+    memcpy(copy, serializedState + sizeof(header), sizeof(InstanceData));
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[]) {
+    CHECK_INSTANCE(c);
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown;
+    (void)dvUnknown;
+    return error(inst, "fmi2GetDirectionalDerivative is not provided "
+                 "(providesDirectionalDerivative is false)");
+}
+
+/* ---- co-simulation ------------------------------------------------------------------------ */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    CHECK_INSTANCE(c);
+    (void)vr; (void)order; (void)value;
+    if (nvr == 0) return fmi2OK;
+    return error(inst, "fmi2SetRealInputDerivatives: the FMU does not interpolate inputs "
+                 "(canInterpolateInputs is false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
+    CHECK_INSTANCE(c);
+    (void)vr; (void)order; (void)value;
+    if (nvr == 0) return fmi2OK;
+    return error(inst, "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder is 0");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    InstanceData *d;
+    double u[TB_N_WHEELSET], v[TB_N_WHEELSET], a[TB_N_WHEELSET];
+    double h = communicationStepSize;
+    CHECK_INSTANCE(c);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    d = &inst->d;
+    if (d->phase != PHASE_STEP || !d->model_valid)
+        return error(inst, "fmi2DoStep is allowed only after fmi2ExitInitializationMode");
+    if (!(isfinite(h) && h > 0.0))
+        return error(inst, "communicationStepSize must be positive and finite, got %g s", h);
+    if (!isfinite(currentCommunicationPoint))
+        return error(inst, "currentCommunicationPoint must be finite, got %g s",
+                     currentCommunicationPoint);
+    if (fabs(h - d->model.h) > H_REL_TOL * d->model.h) {
+        char text[400];
+        if (vehicle_set_step_size(&d->model, h, text, sizeof(text)))
+            return error(inst, "%s", text);
+        log_message(inst, fmi2OK, "logAll", "Newmark constants rebuilt for h = %g s", h);
+    }
+    gather(d, IN_U, u, TB_N_WHEELSET);
+    gather(d, IN_V, v, TB_N_WHEELSET);
+    gather(d, IN_A, a, TB_N_WHEELSET);
+    vehicle_step(&d->model, u, v, a);
+    write_outputs(d, currentCommunicationPoint + h);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    CHECK_INSTANCE(c);
+    return error(inst, "fmi2CancelStep: fmi2DoStep never returns fmi2Pending here");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    CHECK_INSTANCE(c);
+    (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    CHECK_INSTANCE(c);
+    (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    CHECK_INSTANCE(c);
+    (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    CHECK_INSTANCE(c);
+    if (s == fmi2Terminated && value) {
+        *value = fmi2False;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    CHECK_INSTANCE(c);
+    (void)s; (void)value;
+    return fmi2Discard;
+}

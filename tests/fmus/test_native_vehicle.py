@@ -1,0 +1,441 @@
+"""The native (C) Vehicle FMU against the pythonfmu Vehicle FMU, and on its own.
+
+The reference for every number here is the other implementation: the pythonfmu ``Vehicle.fmu``
+(NumPy kernel ``fmus/vehicle/kernel.py``), driven through the same FMI calls with the same
+inputs, and the closed-form static wheel load ``g (m_c/4 + m_t/2 + m_w)`` (paper Eq. 7). The two
+implementations share no code: the C model assembles its own matrices from the parameters.
+
+The tier is skipped, with the reason printed, only when no C compiler or CMake exists.
+"""
+
+import ctypes
+import math
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from fmus.build import build_vehicle
+from fmus.native import NATIVE_VEHICLE_FMU, build_native_vehicle, compiler_available
+from fmus.vehicle import kernel
+
+G = 9.81
+TRAILER_STATIC_LOAD = G * (44000 / 4 + 2400 / 2 + 2400)  # paper Eq. 7, Table 2 trailer
+H = 1e-3
+
+INPUTS = [f"wheelset[{k}].{s}" for k in range(1, 5)
+          for s in ("y", "roll", "z", "vy", "vroll", "vz", "ay", "aroll", "az")]
+
+_MISSING = compiler_available()
+if _MISSING:
+    print(f"\nnative vehicle tier skipped: {_MISSING}", file=sys.stderr)
+pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"no native build tools: {_MISSING}")
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("native")
+    python = build_vehicle(out)
+    native = build_native_vehicle(out, python)
+    return python, native
+
+
+@pytest.fixture(scope="module")
+def outputs(fmus):
+    md = read_model_description(str(fmus[0]))
+    return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+class Driver:
+    """One FMU instance through FMPy's FMU2Slave, with value references by name."""
+
+    def __init__(self, fmu, unzip_dir, name="car", logger=None):
+        self.md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        from fmpy import extract
+
+        self.dir = extract(str(fmu), unzipdir=str(unzip_dir))
+        self.messages = []
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self.fmu.instantiate(loggingOn=True, callbacks=None)
+        self.fmu.fmiCallLogger = None
+
+    def start(self, params=None, inputs=None):
+        self.fmu.setupExperiment(startTime=0.0)
+        if params:
+            self.set(params)
+        self.fmu.enterInitializationMode()
+        if inputs is not None:
+            self.fmu.setReal([self.vr[n] for n in INPUTS], list(inputs))
+        self.fmu.exitInitializationMode()
+
+    def set(self, values):
+        self.fmu.setReal([self.vr[n] for n in values], [float(v) for v in values.values()])
+
+    def get(self, names):
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def run(self, inputs, outputs, h=H, t0=0.0, steps=None):
+        """Rows of outputs: at the start, then after each step (inputs at the step ends)."""
+        rows = [self.get(outputs)]
+        vrs = [self.vr[n] for n in INPUTS]
+        t = t0
+        steps = steps if steps is not None else [h] * len(inputs)
+        for row, hi in zip(inputs, steps):
+            self.fmu.setReal(vrs, list(row))
+            self.fmu.doStep(t, hi)
+            t += hi
+            rows.append(self.get(outputs))
+        return np.array(rows)
+
+    def free(self):
+        self.fmu.freeInstance()
+
+
+def rail_motion(n, h, seed=0):
+    """Random harmonic motion of all 12 wheelset DOFs with exact rates, shape (n, 36) (INPUTS)."""
+    rng = np.random.default_rng(seed)
+    t = (np.arange(n) + 1)[:, None] * h
+    amp = rng.normal(scale=1e-3, size=12)
+    w = 2 * math.pi * rng.uniform(0.5, 25.0, size=12)
+    u, v, a = amp * np.sin(w * t), amp * w * np.cos(w * t), -amp * w**2 * np.sin(w * t)
+    out = np.empty((n, 36))
+    for k in range(4):
+        for j in range(3):
+            out[:, 9 * k + j] = u[:, 3 * k + j]
+            out[:, 9 * k + 3 + j] = v[:, 3 * k + j]
+            out[:, 9 * k + 6 + j] = a[:, 3 * k + j]
+    return out
+
+
+def assert_same(native, python, names, rtol=1e-10):
+    """Each output channel equal to ``rtol`` of its peak (plus 1e-300 for all-zero channels)."""
+    for j, name in enumerate(names):
+        peak = np.abs(python[:, j]).max()
+        np.testing.assert_allclose(native[:, j], python[:, j], rtol=0,
+                                   atol=rtol * peak + 1e-300, err_msg=name)
+
+
+def tractor(speed=60.0, x0=-30.0):
+    p = kernel.TRACTOR.as_dict()
+    p.update(speed=speed, x0=x0)
+    return p
+
+
+# ---- interface ------------------------------------------------------------------------------
+
+
+def test_native_fmu_passes_fmpy_validation(fmus):
+    assert validate_fmu(str(fmus[1])) == []
+
+
+def test_interface_is_the_pythonfmu_vehicles(fmus):
+    """Every variable: same name, value reference, causality, variability, initial, start,
+    description (and unit, once declared) as the pythonfmu Vehicle."""
+    py, nat = (read_model_description(str(f)) for f in fmus)
+    fields = ("name", "valueReference", "causality", "variability", "initial", "start",
+              "description", "unit", "declaredType")
+    rows = [[tuple(getattr(v, f, None) for f in fields) for v in md.modelVariables]
+            for md in (py, nat)]
+    assert rows[0] == rows[1]
+    assert nat.coSimulation.modelIdentifier == "VehicleNative"
+    assert nat.coSimulation.needsExecutionTool is False
+    assert nat.coSimulation.canGetAndSetFMUstate and nat.coSimulation.canSerializeFMUstate
+    assert nat.guid != py.guid
+
+
+def test_fmu_carries_sources_and_build_description(fmus, tmp_path):
+    """A tool can rebuild it: sources/, buildDescription.xml valid against FMI 3.0's schema,
+    and FMPy's source-FMU build compiles it again."""
+    from fmpy.build import build_platform_binary
+    from fmpy.model_description import read_build_description
+
+    with zipfile.ZipFile(fmus[1]) as z:
+        names = set(z.namelist())
+        z.extractall(tmp_path / "fmu")
+    for f in ("model.c", "fmi2.c", "model.h", "vehicle_vars.h", "fmi2Functions.h",
+              "buildDescription.xml"):
+        assert f"sources/{f}" in names, f
+    configs = read_build_description(str(fmus[1]), validate=True)
+    assert configs[0].modelIdentifier == "VehicleNative"
+    assert configs[0].sourceFileSets[0].sourceFiles == ["model.c", "fmi2.c"]
+    binary = tmp_path / "fmu" / "binaries" / "linux64" / "VehicleNative.so"
+    binary.unlink()
+    (tmp_path / "build").mkdir()
+    build_platform_binary(tmp_path / "fmu", tmp_path / "build")
+    assert binary.is_file()
+
+
+def test_binary_needs_no_python(fmus, tmp_path):
+    """The shared library links the C library only (no libpython, NumPy or SciPy)."""
+    with zipfile.ZipFile(fmus[1]) as z:
+        z.extract("binaries/linux64/VehicleNative.so", tmp_path)
+    so = tmp_path / "binaries" / "linux64" / "VehicleNative.so"
+    readelf = shutil.which("readelf")
+    if readelf is None:
+        pytest.skip("readelf (binutils) is not installed")
+    dyn = subprocess.run([readelf, "-d", str(so)], capture_output=True, text=True).stdout
+    needed = [line.split("[")[1].rstrip("]") for line in dyn.splitlines() if "(NEEDED)" in line]
+    assert needed and all(n.startswith(("libc.so", "libm.so")) for n in needed), needed
+
+
+# ---- equivalence ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("params", [None, "tractor"], ids=["trailer-defaults", "tractor"])
+def test_native_equals_pythonfmu_under_rail_motion(fmus, outputs, tmp_path, params):
+    """All outputs, 2000 steps of random harmonic motion on all 36 inputs, 1e-10 of peak."""
+    values = tractor() if params else None
+    motion = rail_motion(2000, H)
+    results = []
+    for i, fmu in enumerate(fmus):
+        d = Driver(fmu, tmp_path / f"u{i}")
+        d.start(values, inputs=np.zeros(36))
+        results.append(d.run(motion, outputs))
+        d.free()
+    python, native = results
+    assert_same(native, python, outputs)
+    fz = outputs.index("wheelset[1].Fz")
+    assert np.ptp(python[:, fz]) > 1e3  # the car responded
+
+
+def test_native_equals_pythonfmu_with_variable_step_size(fmus, outputs, tmp_path):
+    """Step sizes 1, 0.5, 2 ms and back (the Newmark constants are rebuilt each change)."""
+    steps = [1e-3] * 200 + [5e-4] * 200 + [2e-3] * 100 + [1e-3] * 200
+    times = np.cumsum(steps)
+    rng = np.random.default_rng(3)
+    amp, w = rng.normal(scale=1e-3, size=12), 2 * math.pi * rng.uniform(0.5, 10.0, size=12)
+    motion = np.empty((len(steps), 36))
+    for k in range(4):
+        for j in range(3):
+            c = 3 * k + j
+            motion[:, 9 * k + j] = amp[c] * np.sin(w[c] * times)
+            motion[:, 9 * k + 3 + j] = amp[c] * w[c] * np.cos(w[c] * times)
+            motion[:, 9 * k + 6 + j] = -amp[c] * w[c] ** 2 * np.sin(w[c] * times)
+    results = []
+    for i, fmu in enumerate(fmus):
+        d = Driver(fmu, tmp_path / f"u{i}")
+        d.start(tractor(), inputs=np.zeros(36))
+        results.append(d.run(motion, outputs, steps=steps))
+        d.free()
+    assert_same(results[1], results[0], outputs)
+
+
+def test_initialization_outputs_equal_pythonfmu(fmus, outputs, tmp_path):
+    """Outputs read in initialization mode after setting parameters and a non-zero initial rail
+    motion: the car at rest on it (static loads, positions), as the pythonfmu slave."""
+    init = rail_motion(1, H, seed=5)[0]
+    results = []
+    for i, fmu in enumerate(fmus):
+        d = Driver(fmu, tmp_path / f"u{i}")
+        d.fmu.setupExperiment(startTime=0.0)
+        d.fmu.enterInitializationMode()
+        d.set(tractor(speed=10.0, x0=5.0))
+        d.fmu.setReal([d.vr[n] for n in INPUTS], list(init))
+        results.append(d.get(outputs)[None, :])
+        d.free()
+    assert_same(results[1], results[0], outputs, rtol=1e-12)
+
+
+def test_static_wheel_load_and_positions(fmus, tmp_path):
+    """Closed form: Fz = g (m_c/4 + m_t/2 + m_w) on a rigid track; x = x0 + v t − offset."""
+    d = Driver(fmus[1], tmp_path / "u")
+    d.start({"speed": 50.0, "x0": 10.0})
+    rows = d.run(np.zeros((200, 36)), ["wheelset[1].Fz", "wheelset[4].Fz_s", "wheelset[1].x",
+                                       "wheelset[4].x", "wheelset[2].m", "wheelset[3].J"])
+    d.free()
+    np.testing.assert_allclose(rows[:, 0], TRAILER_STATIC_LOAD, rtol=1e-12)
+    np.testing.assert_allclose(rows[:, 1], TRAILER_STATIC_LOAD, rtol=1e-12)
+    t = np.arange(201) * H
+    front_offset = (24.775 - 17.375 - 2.5) / 2  # Table 2: (L_c − 2s − 2d)/2
+    np.testing.assert_allclose(rows[:, 2], 10.0 + 50.0 * t - front_offset, atol=1e-9)
+    np.testing.assert_allclose(rows[:, 2] - rows[:, 3], 17.375 + 2.5, atol=1e-9)
+    assert rows[0, 4] == 2400.0 and rows[0, 5] == 1200.0
+
+
+# ---- statuses -------------------------------------------------------------------------------
+
+
+def _logged_driver(fmu, unzip):
+    """A :class:`Driver` whose FMU logs into the returned list (FMPy's callback types)."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+    messages = []
+
+    def log(env, name, status, category, message):
+        messages.append(message.decode())
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(log)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    d = Driver.__new__(Driver)
+    d.md = read_model_description(str(fmu))
+    d.vr = {v.name: v.valueReference for v in d.md.modelVariables}
+    from fmpy import extract
+
+    d.dir = extract(str(fmu), unzipdir=str(unzip))
+    d.fmu = FMU2Slave(guid=d.md.guid, unzipDirectory=d.dir,
+                      modelIdentifier=d.md.coSimulation.modelIdentifier, instanceName="car")
+    d.fmu.instantiate(callbacks=cb)
+    return d, messages
+
+
+@pytest.mark.parametrize("name, value, expected", [
+    ("k1z", -1.0, "k1z must be positive"),
+    ("c2y", -5.0, "c2y must be non-negative"),
+    ("speed", -1.0, "speed must be non-negative"),
+    ("d", 10.0, "d must be smaller than s"),
+])
+def test_bad_parameter_is_fmi2Error_naming_it(fmus, tmp_path, name, value, expected):
+    d, messages = _logged_driver(fmus[1], tmp_path)
+    d.fmu.setupExperiment(startTime=0.0)
+    d.set({name: value})
+    d.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException) as exc:
+        d.fmu.exitInitializationMode()
+    assert exc.value.status == 3  # fmi2Error
+    assert any(expected in m for m in messages), messages
+    d.free()
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_non_finite_input_is_fmi2Error_naming_it(fmus, tmp_path, value):
+    d, messages = _logged_driver(fmus[1], tmp_path)
+    d.start()
+    with pytest.raises(FMICallException) as exc:
+        d.fmu.setReal([d.vr["wheelset[2].vz"]], [value])
+    assert exc.value.status == 3
+    assert any("wheelset[2].vz must be finite" in m for m in messages), messages
+    # the refused call changed nothing, and the instance still steps
+    d.fmu.doStep(0.0, H)
+    assert d.get(["wheelset[2].Fz"])[0] == pytest.approx(TRAILER_STATIC_LOAD, rel=1e-12)
+    d.free()
+
+
+@pytest.mark.parametrize("h", [0.0, -1e-3, math.nan, math.inf])
+def test_bad_step_size_is_fmi2Error_naming_it(fmus, tmp_path, h):
+    d, messages = _logged_driver(fmus[1], tmp_path)
+    d.start()
+    with pytest.raises(FMICallException) as exc:
+        d.fmu.doStep(0.0, h)
+    assert exc.value.status == 3
+    assert any("communicationStepSize" in m for m in messages), messages
+    d.fmu.doStep(0.0, H)  # still usable
+    d.free()
+
+
+def test_misuse_is_fmi2Error_not_a_crash(fmus, tmp_path):
+    d, messages = _logged_driver(fmus[1], tmp_path)
+    with pytest.raises(FMICallException):
+        d.fmu.doStep(0.0, H)  # before initialization
+    d.start()
+    for call, args, text in [
+        (d.fmu.setReal, ([d.vr["wheelset[1].Fz"]], [1.0]), "wheelset[1].Fz is an output"),
+        (d.fmu.setReal, ([d.vr["m_c"]], [5e4]), "m_c is a fixed parameter"),
+        (d.fmu.getReal, ([10_000],), "value reference 10000 does not exist"),
+        (d.fmu.getInteger, ([0],), "Real variables only"),
+    ]:
+        with pytest.raises(FMICallException):
+            call(*args)
+        assert any(text in m for m in messages), (text, messages)
+    d.free()
+
+
+# ---- reset and state ------------------------------------------------------------------------
+
+
+def test_reset_then_reuse_equals_a_fresh_instance(fmus, outputs, tmp_path):
+    motion = rail_motion(300, H, seed=1)
+    d = Driver(fmus[1], tmp_path / "u")
+    d.start(tractor(), inputs=np.zeros(36))
+    first = d.run(motion, outputs)
+    d.fmu.reset()
+    d.start({"speed": 20.0}, inputs=np.zeros(36))  # trailer defaults again after the reset
+    second = d.run(motion, outputs)
+    d.free()
+    fresh = Driver(fmus[1], tmp_path / "v")
+    fresh.start({"speed": 20.0}, inputs=np.zeros(36))
+    expected = fresh.run(motion, outputs)
+    fresh.free()
+    np.testing.assert_array_equal(second, expected)
+    assert not np.array_equal(first, second)
+
+
+def test_get_set_and_serialized_state_roll_back_exactly(fmus, outputs, tmp_path):
+    motion = rail_motion(400, H, seed=2)
+    d = Driver(fmus[1], tmp_path / "u")
+    d.start(tractor(), inputs=np.zeros(36))
+    d.run(motion[:200], outputs)
+    state = d.fmu.getFMUstate()
+    serialized = d.fmu.serializeFMUstate(state)
+    after = d.run(motion[200:], outputs, t0=200 * H)
+    d.fmu.setFMUstate(state)
+    again = d.run(motion[200:], outputs, t0=200 * H)
+    np.testing.assert_array_equal(again, after)
+    restored = d.fmu.deSerializeFMUstate(serialized)
+    d.fmu.setFMUstate(restored)
+    third = d.run(motion[200:], outputs, t0=200 * H)
+    np.testing.assert_array_equal(third, after)
+    d.fmu.freeFMUstate(state)
+    d.fmu.freeFMUstate(restored)
+    d.free()
+
+
+# ---- no Python at run time ------------------------------------------------------------------
+
+
+def test_runs_in_fmpy_with_the_project_and_pythonfmu_blocked(fmus, tmp_path):
+    script = textwrap.dedent(f"""
+        import sys
+        for name in ("fmus", "orchestrator", "pdem", "pythonfmu", "scipy"):
+            sys.modules[name] = None   # any import of these now fails
+        from fmpy import simulate_fmu
+        r = simulate_fmu({str(fmus[1])!r}, stop_time=0.05, step_size=1e-3,
+                         output=["wheelset[1].Fz"])
+        print(r["wheelset[1].Fz"][-1])
+    """)
+    out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert float(out.stdout) == pytest.approx(TRAILER_STATIC_LOAD, rel=1e-12)
+
+
+def test_runs_in_ecos_without_ld_preload(fmus, tmp_path):
+    """The C++ host ecos loads the FMU with no LD_PRELOAD and no PYTHONPATH."""
+    import ecospy
+
+    binary = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    ecos = tmp_path / "ecos"
+    shutil.copy2(binary, ecos)  # the wheel installs it without the executable bit
+    ecos.chmod(0o755)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    fmu = tmp_path / NATIVE_VEHICLE_FMU
+    shutil.copy2(fmus[1], fmu)
+    out = subprocess.run([str(ecos), "simulate", "--path", str(fmu), "--stepSize", "0.001",
+                          "--stopTime", "0.1"], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    files = list(tmp_path.rglob("*.csv"))
+    assert files, out.stdout
+    import csv
+
+    with open(files[0]) as fh:
+        rows = list(csv.DictReader(fh))
+    key = next(k for k in rows[0] if k.strip().endswith("wheelset[1].Fz[REAL]"))
+    assert float(rows[-1][key]) == pytest.approx(TRAILER_STATIC_LOAD, rel=1e-12)
