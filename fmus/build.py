@@ -102,6 +102,16 @@ def build_bridge(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS) 
     return _build_one("bridge", out, {"N_CONTACTS": int(n_contacts)}, handle_state=True)
 
 
-def build_all(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS) -> tuple[Path, Path]:
-    """Build both FMUs; return ``(vehicle_fmu, bridge_fmu)``."""
-    return build_vehicle(out_dir), build_bridge(out_dir, n_contacts)
+def build_all(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS,
+              native: bool = False) -> tuple[Path, Path]:
+    """Build both FMUs; return ``(vehicle_fmu, bridge_fmu)``.
+
+    With ``native``, also compile ``VehicleNative.fmu`` (the C vehicle, ``fmus/native.py``) from
+    the freshly built ``Vehicle.fmu``'s interface into the same directory.
+    """
+    vehicle = build_vehicle(out_dir)
+    if native:
+        from .native import build_native_vehicle
+
+        build_native_vehicle(out_dir, vehicle)
+    return vehicle, build_bridge(out_dir, n_contacts)

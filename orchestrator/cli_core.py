@@ -14,8 +14,15 @@ __all__ = ["register"]
 def _cmd_build(args) -> int:
     from .runner import build_fmus
 
-    vehicle, bridge = build_fmus(out=args.out, n_contacts=args.contacts)
+    try:
+        vehicle, bridge = build_fmus(out=args.out, n_contacts=args.contacts, native=args.native)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     print(f"wrote {vehicle}")
+    if args.native:
+        from fmus.native import NATIVE_VEHICLE_FMU
+
+        print(f"wrote {vehicle.parent / NATIVE_VEHICLE_FMU}")
     print(f"wrote {bridge}")
     return 0
 
@@ -65,7 +72,8 @@ def _cmd_run(args) -> int:
     study = study_from_args(args, {
         "engine.name": args.engine, "coupling.name": args.coupling,
         "train.speed_kmh": args.speed, "track.irregularity": args.irregularity,
-        "track.seed": args.seed, "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir})
+        "track.seed": args.seed, "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir,
+        "engine.vehicle_fmu": args.vehicle_fmu})
     grid = time_grid(study)
     with tqdm(total=grid.n_steps, unit="step", desc="run", disable=args.quiet,
               mininterval=0.5) as bar:
@@ -89,21 +97,34 @@ def _cmd_export_ssp(args) -> int:
         raise InputError(f"--out must be a file name ending in .ssp, got {args.out}")
     study = study_from_args(args, {"train.speed_kmh": args.speed, "run.dt": args.dt,
                                    "engine.fmu_dir": args.fmu_dir,
+                                   "engine.vehicle_fmu": args.vehicle_fmu,
                                    "track.irregularity": "none"})
     path = export_ssp(study, args.out)
     print(f"wrote {path}")
     return 0
 
 
+def _add_vehicle_fmu_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle-fmu", choices=["auto", "native", "python"], default=None,
+                   help="vehicle FMU of the cars: the C VehicleNative.fmu, the pythonfmu "
+                        "Vehicle.fmu, or auto = native where it was built (default: the "
+                        "study's engine.vehicle_fmu)")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``build``, ``modes``, ``run``, ``export-ssp`` to the ``trainbridge`` parser."""
     p = sub.add_parser(
         "build", help="build Vehicle.fmu and Bridge.fmu", formatter_class=_Formatter,
-        description="Build the two FMUs (FMI 2.0 co-simulation, pythonfmu).",
-        epilog="Example:\n  trainbridge build --out fmus_out --contacts 32")
+        description="Build the two FMUs (FMI 2.0 co-simulation, pythonfmu); with --native also "
+                    "VehicleNative.fmu, the vehicle in C (no Python at run time), compiled with "
+                    "CMake and the system C compiler through FMPy's source-FMU build.",
+        epilog="Examples:\n  trainbridge build --out fmus_out --contacts 32\n"
+               "  trainbridge build --native --out fmus_out")
     p.add_argument("--out", default=".", metavar="DIR", help="output directory")
     p.add_argument("--contacts", type=int, default=32, metavar="N",
                    help="contact slots of Bridge.fmu (>= 4 x number of cars)")
+    p.add_argument("--native", action="store_true",
+                   help="also compile VehicleNative.fmu (C; needs cmake and a C compiler)")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser(
@@ -140,6 +161,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
+    _add_vehicle_fmu_argument(p)
     p.add_argument("--out", required=True, metavar="FILE.h5", help="result file")
     p.add_argument("--plot", default=None, metavar="DIR", help="also write figures here")
     p.set_defaults(func=_cmd_run)
@@ -158,6 +180,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
+    _add_vehicle_fmu_argument(p)
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.set_defaults(func=_cmd_export_ssp)
 

@@ -63,8 +63,11 @@ class CosimSystem:
 
     Parameters
     ----------
-    vehicle_fmu, bridge_fmu : str or Path
-        ``Vehicle.fmu`` and ``Bridge.fmu``.
+    vehicle_fmu : str or Path, or sequence of them, shape (n_cars,)
+        The vehicle FMU of every car, or one per car from the front (each file is extracted
+        once however many cars use it).
+    bridge_fmu : str or Path
+        ``Bridge.fmu``.
     study : Study
     layout : TrainLayout, optional
     """
@@ -74,7 +77,15 @@ class CosimSystem:
         self.layout = layout or train_layout(study.train.cars)
         self.n_cars = study.train.n_cars
         self.n_wheelsets = self.layout.n_contacts
-        self.vehicle_archive = FmuArchive(vehicle_fmu)
+        per_car = [vehicle_fmu] * self.n_cars if isinstance(vehicle_fmu, (str, Path)) \
+            else list(vehicle_fmu)
+        if len(per_car) != self.n_cars:
+            raise ValueError(f"{len(per_car)} vehicle FMUs for {self.n_cars} cars")
+        self.vehicle_archives: dict[Path, FmuArchive] = {}
+        for path in per_car:
+            if Path(path) not in self.vehicle_archives:
+                self.vehicle_archives[Path(path)] = FmuArchive(path)
+        self.vehicle_archive = self.vehicle_archives[Path(per_car[0])]
         self.bridge_archive = FmuArchive(bridge_fmu)
         self.n_slots = bridge_contact_slots(self.bridge_archive)
         if self.n_slots < self.n_wheelsets:
@@ -83,8 +94,8 @@ class CosimSystem:
                 f"the train has {self.n_wheelsets} wheelsets but {Path(bridge_fmu).name} has "
                 f"{self.n_slots} contact slots; rebuild it with "
                 f"`trainbridge build --contacts {self.n_wheelsets}`")
-        self.vehicles = [self.vehicle_archive.instantiate(f"car{i}")
-                         for i in range(1, self.n_cars + 1)]
+        self.vehicles = [self.vehicle_archives[Path(path)].instantiate(f"car{i}")
+                         for i, path in enumerate(per_car, start=1)]
         self.bridge = self.bridge_archive.instantiate("bridge")
         self.slaves = [*self.vehicles, self.bridge]
         self._runs = 0
@@ -254,7 +265,8 @@ class CosimSystem:
             except Exception as exc:  # freeing must not hide the error that led here
                 logger.warning("freeing %s failed: %s", s.name, exc)
         self.slaves = []
-        self.vehicle_archive.close()
+        for archive in getattr(self, "vehicle_archives", {}).values():
+            archive.close()
         self.bridge_archive.close()
 
     # -- per-step operations (used by the algorithms) -------------------------------------------
@@ -393,8 +405,11 @@ class CosimEngine:
         self.coupling = coupling or study.coupling.name
         self.layout = train_layout(study.train.cars)
         self.grid = time_grid(study, self.layout)
+        from .vehicle_fmus import vehicle_plan
+
         self.vehicle_fmu, self.bridge_fmu = locate_fmus(
             fmu_dir or study.engine.fmu_dir or None, n_contacts=self.layout.n_contacts)
+        self.vehicle_plan = vehicle_plan(study, self.vehicle_fmu)
         self.channels = study.output.select(
             list(channel_catalogue(study.train.n_cars, study.bridge.n_spans)))
         self._system: CosimSystem | None = None
@@ -403,7 +418,8 @@ class CosimEngine:
     @property
     def system(self) -> CosimSystem:
         if self._system is None:
-            self._system = CosimSystem(self.vehicle_fmu, self.bridge_fmu, self.study, self.layout)
+            self._system = CosimSystem(self.vehicle_plan.paths, self.bridge_fmu, self.study,
+                                       self.layout)
         return self._system
 
     def run(self, irregularity=None, progress=None, observers=()):
@@ -449,7 +465,7 @@ class CosimEngine:
             descriptions={c: catalogue[c].description for c in self.channels},
             wall_time=wall,
             meta={"engine": self.name, "coupling": self.coupling, "h": self.grid.h,
-                  "n_steps": self.grid.n_steps,
+                  "n_steps": self.grid.n_steps, "vehicle_fmu": self.vehicle_plan.label,
                   "iterations_max": int(algorithm.iterations.max(initial=1)),
                   "iterations_mean": float(algorithm.iterations.mean()) if
                   algorithm.iterations.size else 1.0},

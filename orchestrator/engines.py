@@ -120,7 +120,7 @@ def _sources_hash(n_contacts: int) -> str:
     root = Path(fmus.__file__).resolve().parent
     digest = hashlib.sha256(f"n_contacts={n_contacts}\n".encode())
     for path in sorted(root.rglob("*")):
-        if path.suffix in (".py", ".md") and "__pycache__" not in path.parts:
+        if path.suffix in (".py", ".md", ".c", ".h") and "__pycache__" not in path.parts:
             digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
@@ -140,6 +140,9 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
     Returns
     -------
     (Path, Path)
+        ``Vehicle.fmu`` (pythonfmu) and ``Bridge.fmu``; a cache entry also holds
+        ``VehicleNative.fmu`` beside them when CMake and a C compiler were found when it was
+        built (:func:`orchestrator.vehicle_fmus.vehicle_plan` picks it up).
 
     Raises
     ------
@@ -155,6 +158,7 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
                                         f"`trainbridge build --out {d}`)")
         return paths
     from fmus.build import DEFAULT_CONTACTS, build_all
+    from fmus.native import compiler_available
 
     n = max(int(n_contacts), DEFAULT_CONTACTS)
     entry = fmu_cache_dir() / f"fmus-{_sources_hash(n)}-nc{n}"
@@ -165,7 +169,11 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
     logger.info("building the FMUs into the cache %s (once per version of fmus/)", entry)
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))
     try:
-        build_all(tmp, n)
+        missing = compiler_available()
+        if missing:
+            logger.warning("the native vehicle FMU is not built (%s): the cars run the "
+                           "pythonfmu Vehicle.fmu", missing)
+        build_all(tmp, n, native=missing is None)
         try:
             tmp.rename(entry)
         except OSError:  # another process finished first

@@ -79,13 +79,20 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
     return RunOutcome(result=result, path=path, figures=figures)
 
 
-def build_fmus(*, out: str | Path, n_contacts: int) -> tuple[Path, Path]:
-    """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``)."""
+def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False) -> tuple[Path, Path]:
+    """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``); with
+    ``native`` also ``VehicleNative.fmu`` (the C vehicle; needs CMake and a C compiler)."""
     if int(n_contacts) != n_contacts or n_contacts < 1:
         raise ValueError(f"--contacts must be a positive integer, got {n_contacts}")
     from fmus.build import build_all
 
-    return build_all(out, int(n_contacts))
+    if native:
+        from fmus.native import compiler_available
+
+        missing = compiler_available()
+        if missing:
+            raise ValueError(f"--native needs CMake and a C compiler: {missing}")
+    return build_all(out, int(n_contacts), native=native)
 
 
 def modes_report(study: Study) -> dict:

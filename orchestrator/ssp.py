@@ -1,6 +1,9 @@
 """Export the smooth-rail train–bridge system as an SSP 1.0 archive for other FMI masters.
 
-The archive holds ``SystemStructure.ssd`` and ``resources/Vehicle.fmu``, ``resources/Bridge.fmu``:
+The archive holds ``SystemStructure.ssd``, the vehicle FMUs the study's cars run
+(``resources/VehicleNative.fmu`` for the C vehicle, ``resources/Vehicle.fmu`` for the pythonfmu
+one, ``resources/car<i>_<name>.fmu`` for a user's FMU of ``[train.fmus]``) and
+``resources/Bridge.fmu``:
 one ``Vehicle`` component per car (``car1``…) with the study's parameters (``x0`` from the train
 layout, ``speed``), one ``Bridge`` component, and the one-to-one connections of interfaces.md:
 
@@ -50,8 +53,12 @@ def _parameters(name: str, params: dict[str, float]) -> list[str]:
     return lines
 
 
-def ssd_text(study: Study) -> str:
-    """``SystemStructure.ssd`` of the study's smooth-rail system (text)."""
+def ssd_text(study: Study, vehicle_sources: list[str] | None = None) -> str:
+    """``SystemStructure.ssd`` of the study's smooth-rail system (text).
+
+    ``vehicle_sources`` names each car's FMU inside the archive (default
+    ``resources/Vehicle.fmu`` for every car).
+    """
     layout = train_layout(study.train.cars)
     grid = time_grid(study, layout)
     fronts = layout.car_fronts(grid.x_start)
@@ -68,7 +75,8 @@ def ssd_text(study: Study) -> str:
         "    <ssd:Elements>",
     ]
     for i in range(1, study.train.n_cars + 1):
-        lines.append(f'      <ssd:Component name="car{i}" source="resources/Vehicle.fmu">')
+        source = vehicle_sources[i - 1] if vehicle_sources else "resources/Vehicle.fmu"
+        lines.append(f'      <ssd:Component name="car{i}" source={quoteattr(source)}>')
         lines.append("        <ssd:Connectors>")
         for k in range(1, 5):
             for out, _ in _TO_BRIDGE:
@@ -136,13 +144,22 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
     out = Path(out)
     if out.suffix != ".ssp":
         raise ValueError(f"--out must end in .ssp, got {out.name}")
+    from .vehicle_fmus import vehicle_plan
+
     layout = train_layout(study.train.cars)
     vehicle, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
                                   n_contacts=layout.n_contacts)
+    plan = vehicle_plan(study, vehicle)  # engine.vehicle_fmu and [train.fmus]
+    members: dict[Path, str] = {}
+    for i, (path, kind) in enumerate(zip(plan.paths, plan.kinds), start=1):
+        if path not in members:
+            name = path.name if kind != "user" else f"car{i}_{path.name}"
+            members[path] = f"resources/{name}"
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd_text(study))
-        z.write(vehicle, "resources/Vehicle.fmu")
+        z.writestr("SystemStructure.ssd", ssd_text(study, [members[p] for p in plan.paths]))
+        for path, member in members.items():
+            z.write(path, member)
         z.write(bridge, "resources/Bridge.fmu")
     logger.info("wrote %s", out)
     return out

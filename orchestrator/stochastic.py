@@ -328,6 +328,17 @@ def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
     return study, engine, names
 
 
+def _vehicle_fmu_label(study: Study, fmu_dir: str | None) -> str:
+    """The vehicle FMUs the co-simulation will run (``VehiclePlan.label``), checked now."""
+    from .engines import locate_fmus
+    from .layout import train_layout
+    from .vehicle_fmus import vehicle_plan
+
+    vehicle, _ = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
+                             n_contacts=train_layout(study.train.cars).n_contacts)
+    return vehicle_plan(study, vehicle).label
+
+
 def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarray,
          meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
          settings: StochasticSettings | None, overwrite: bool, progress: bool
@@ -340,6 +351,9 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("--out", f"must be an HDF5 file name ending in .h5, got {out}")
     n = points.shape[0]
+    attrs = dict(meta)
+    if engine == "cosim":  # which vehicle FMUs run; a bad [train.fmus] stops here (exit 2)
+        attrs["vehicle_fmu"] = _vehicle_fmu_label(study, settings.fmu_dir)
     if path.exists() and not overwrite:
         _check_existing(path, study, meta, points)
     grid = time_grid(study)
@@ -349,7 +363,7 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
                           time=grid.times, front_position=grid.front_positions,
                           channels={c: (catalogue[c].unit, catalogue[c].description)
                                     for c in names},
-                          n_samples=n, attrs=meta, resume=not overwrite)
+                          n_samples=n, attrs=attrs, resume=not overwrite)
     outcome = StochasticOutcome(path=path, n_samples=n)
     try:
         writer.write_points(points, probabilities)

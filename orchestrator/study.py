@@ -17,7 +17,7 @@ import logging
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fnmatch import fnmatchcase
 from importlib import resources
 from pathlib import Path
@@ -58,6 +58,8 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "all": ("alignment", "cross_level", "vertical"),
 }
 PSD_NAMES = ("german-low", "german-high")
+#: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
+VEHICLE_FMU_CHOICES = ("auto", "native", "python")
 #: At least this many time steps per period of the shortest excited wavelength (model.md).
 STEPS_PER_SHORTEST_PERIOD = 20
 MAX_SPEED_KMH = 600.0
@@ -93,11 +95,15 @@ class TrainConfig:
         The full ``Vehicle.fmu`` parameter set of each car (type values plus overrides), SI units.
     speed_kmh : float
         Constant speed [km/h].
+    fmus : dict of int to str
+        Car number (1 = front) → a vehicle FMU of the user's for that car (``[train.fmus]``);
+        the other cars run the project's vehicle (``engine.vehicle_fmu``).
     """
 
     car_types: tuple[str, ...]
     cars: tuple[dict[str, float], ...]
     speed_kmh: float
+    fmus: dict[int, str] = field(default_factory=dict)
 
     @property
     def speed_m_s(self) -> float:
@@ -223,10 +229,16 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class EngineConfig:
-    """Which engine runs the study and where its FMUs are (empty: the build cache)."""
+    """Which engine runs the study and where its FMUs are (empty: the build cache).
+
+    ``vehicle_fmu`` is ``"native"`` (the C ``VehicleNative.fmu``), ``"python"`` (the pythonfmu
+    ``Vehicle.fmu``) or ``"auto"``: native where it was built, python otherwise
+    (:mod:`orchestrator.vehicle_fmus`).
+    """
 
     name: str
     fmu_dir: str
+    vehicle_fmu: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -302,7 +314,7 @@ def _merge(base: dict, user: Mapping, prefix: str) -> None:
     """Merge ``user`` into ``base`` in place, rejecting keys the default does not know."""
     for key, value in user.items():
         name = f"{prefix}{key}"
-        open_table = name.startswith(("car_types.", "train.overrides."))
+        open_table = name.startswith(("car_types.", "train.overrides.", "train.fmus."))
         if key not in base and not _optional_key(name) and not open_table:
             raise StudyError(name, f"is not a known setting (known here: {sorted(base)})")
         if isinstance(value, Mapping):
@@ -417,6 +429,22 @@ def _check_car(params: Mapping, prefix: str) -> dict[str, float]:
                          else str(exc)) from None
 
 
+def _car_fmus(table: Any, n_cars: int) -> dict[int, str]:
+    """``[train.fmus]``: car number → FMU path (existence and interface are checked before a
+    co-simulation run, :func:`orchestrator.vehicle_fmus.vehicle_plan`)."""
+    if not isinstance(table, Mapping):
+        raise StudyError("train.fmus", "must be a table of car number = \"path/Car.fmu\"")
+    fmus = {}
+    for key, value in table.items():
+        if not (str(key).isdigit() and 1 <= int(key) <= n_cars):
+            raise StudyError(f"train.fmus.{key}", f"must be a car number in [1, {n_cars}]")
+        if not isinstance(value, str) or not value.endswith(".fmu"):
+            raise StudyError(f"train.fmus.{key}",
+                             f"must be the path of an .fmu file (text), got {value!r}")
+        fmus[int(key)] = value
+    return fmus
+
+
 def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> Study:
     """Validate a merged study dict (every section present) and build a :class:`Study`.
 
@@ -472,7 +500,8 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         params.update(overrides.get(str(i), {}))
         prefix = f"train.overrides.{i}" if str(i) in overrides else f"car_types.{n}"
         cars.append(_check_car(params, prefix))
-    train = TrainConfig(car_types=tuple(names), cars=tuple(cars), speed_kmh=speed)
+    train = TrainConfig(car_types=tuple(names), cars=tuple(cars), speed_kmh=speed,
+                        fmus=_car_fmus(tr.get("fmus", {}), len(names)))
 
     # bridge ----------------------------------------------------------------------------------
     br = data["bridge"]
@@ -571,7 +600,8 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     fmu_dir = en.get("fmu_dir", "")
     if not isinstance(fmu_dir, str):
         raise StudyError("engine.fmu_dir", f"must be a directory path (text), got {fmu_dir!r}")
-    engine = EngineConfig(name=_choice(en, "name", "engine", tuple(ENGINES)), fmu_dir=fmu_dir)
+    engine = EngineConfig(name=_choice(en, "name", "engine", tuple(ENGINES)), fmu_dir=fmu_dir,
+                          vehicle_fmu=_choice(en, "vehicle_fmu", "engine", VEHICLE_FMU_CHOICES))
 
     return Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
                  output=output, engine=engine, data=data)

@@ -1,0 +1,181 @@
+"""The co-simulation with native (C) vehicles, mixed trains and user vehicle FMUs.
+
+The reference is the same co-simulation with the pythonfmu vehicles (NumPy kernel): the two
+vehicle implementations share no code, so agreement to 1e-9 of peak on the whole default
+crossing checks the C model, its FMI layer and the master's handling of either FMU.
+"""
+
+import zipfile
+
+import h5py
+import numpy as np
+import pytest
+
+from fmus.build import build_all
+from fmus.native import compiler_available
+from orchestrator.cli import main
+from orchestrator.cosim import CosimEngine
+from orchestrator.interface import irregularity_sample
+from orchestrator.study import StudyError, load_study
+from orchestrator.vehicle_fmus import REQUIRED_OUTPUTS, interface_problems
+
+from .conftest import SHORT
+
+_MISSING = compiler_available()
+pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"no native build tools: {_MISSING}")
+
+ALL_CHANNELS = ["bridge.*", "car*.*"]
+
+
+@pytest.fixture(scope="module")
+def native_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus_native")
+    build_all(out, native=True)
+    return out
+
+
+def _run(overrides, fmu_dir):
+    study = load_study(overrides=overrides)
+    engine = CosimEngine(study, fmu_dir=fmu_dir)
+    try:
+        return engine.run(irregularity_sample(study))
+    finally:
+        engine.close()
+
+
+def _worst(result, reference):
+    return max(np.abs(result.channels[c] - reference.channels[c]).max()
+               / max(reference.peak(c), 1e-300) for c in reference.channels)
+
+
+@pytest.fixture(scope="module")
+def python_crossing(native_dir):
+    """The default study (8 cars, vertical irregularity, seed 1), pythonfmu vehicles."""
+    return _run({"engine.vehicle_fmu": "python", "output.channels": ALL_CHANNELS}, native_dir)
+
+
+def test_default_crossing_native_equals_python(native_dir, python_crossing):
+    native = _run({"output.channels": ALL_CHANNELS}, native_dir)  # auto: native was built
+    assert native.meta["vehicle_fmu"] == "native"
+    assert python_crossing.meta["vehicle_fmu"] == "python"
+    assert len(native.channels) > 300
+    assert _worst(native, python_crossing) < 1e-9
+
+
+def test_mixed_train_equals_all_python(native_dir, python_crossing):
+    """Native FMUs named per car in [train.fmus] for cars 1, 3, 5, 7; pythonfmu for the rest."""
+    native = str(native_dir / "VehicleNative.fmu")
+    mixed = _run({"engine.vehicle_fmu": "python", "output.channels": ALL_CHANNELS,
+                  "train.fmus": {str(i): native for i in (1, 3, 5, 7)}}, native_dir)
+    label = mixed.meta["vehicle_fmu"]
+    assert label.startswith("car1: ") and "car2: python" in label and "VehicleNative" in label
+    assert _worst(mixed, python_crossing) < 1e-9
+
+
+def _broken_fmu(source, target, drop=("wheelset[3].Fz_s",), make_input=("speed",)):
+    """A copy of ``source`` whose modelDescription lacks ``drop`` and has ``make_input`` as
+    inputs (an FMU from elsewhere that does not carry the interface)."""
+    import xml.etree.ElementTree as ET
+
+    with zipfile.ZipFile(source) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    root = ET.fromstring(members["modelDescription.xml"])
+    variables = root.find("ModelVariables")
+    for sv in list(variables):
+        if sv.get("name") in drop:  # renamed: the model structure's indices stay valid
+            sv.set("name", sv.get("name") + "_renamed")
+        elif sv.get("name") in make_input:
+            sv.set("causality", "input")
+            sv.set("variability", "continuous")
+            sv.attrib.pop("initial", None)
+    members["modelDescription.xml"] = ET.tostring(root)
+    with zipfile.ZipFile(target, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return target
+
+
+def test_interface_check_lists_what_is_missing(native_dir, tmp_path):
+    assert interface_problems(native_dir / "VehicleNative.fmu", native_dir / "Vehicle.fmu") == []
+    assert interface_problems(native_dir / "Vehicle.fmu", native_dir / "Vehicle.fmu") == []
+    bad = _broken_fmu(native_dir / "VehicleNative.fmu", tmp_path / "MyCar.fmu")
+    problems = interface_problems(bad, native_dir / "Vehicle.fmu")
+    assert "wheelset[3].Fz_s: missing output" in problems
+    assert "speed: causality input, expected parameter" in problems
+    assert len(problems) == 2
+    assert "wheelset[3].Fz_s" in REQUIRED_OUTPUTS
+    assert interface_problems(native_dir / "Bridge.fmu", native_dir / "Vehicle.fmu")
+
+
+def test_bad_user_fmu_is_exit_2_naming_the_car_before_the_run(native_dir, tmp_path, capsys):
+    bad = _broken_fmu(native_dir / "VehicleNative.fmu", tmp_path / "MyCar.fmu")
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(f'[train]\ncars = ["trailer", "trailer", "tractor"]\n'
+                   f'[train.fmus]\n3 = "{bad}"\n')
+    code = main(["run", "--config", str(cfg), "--fmu-dir", str(native_dir),
+                 "--out", str(tmp_path / "r.h5")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "train.fmus.3" in err and "wheelset[3].Fz_s: missing output" in err
+    assert not (tmp_path / "r.h5").exists()
+    absent = load_study(overrides={"train.cars": ["trailer"] * 2,
+                                   "train.fmus": {"2": str(tmp_path / "absent.fmu")}})
+    with pytest.raises(StudyError, match="train.fmus.2 names .* not a file"):
+        CosimEngine(absent, fmu_dir=native_dir)
+    with pytest.raises(StudyError, match="train.fmus.9"):
+        load_study(overrides={"train.fmus": {"9": str(bad)}})
+
+
+def test_native_requested_where_not_built_is_exit_2(tmp_path, fmu_dir, capsys):
+    """fmu_dir of the orchestrator tests holds the pythonfmu FMUs only."""
+    code = main(["run", "--irregularity", "none", "--vehicle-fmu", "native", "--fmu-dir",
+                 str(fmu_dir), "--out", str(tmp_path / "r.h5")])
+    assert code == 2
+    assert "engine.vehicle_fmu" in capsys.readouterr().err
+
+
+def test_result_file_records_the_vehicle_fmu(native_dir, tmp_path):
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    for kind in ("native", "python"):
+        out = tmp_path / f"{kind}.h5"
+        assert main(["run", "--config", str(cfg), "--irregularity", "none", "--fmu-dir",
+                     str(native_dir), "--vehicle-fmu", kind, "--out", str(out)]) == 0
+        with h5py.File(out) as f:
+            assert f.attrs["vehicle_fmu"] == kind
+
+
+def test_export_ssp_with_native_vehicles_runs_in_libcosim(native_dir, tmp_path):
+    """The archive names VehicleNative.fmu; libcosim runs it like the pythonfmu export."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    finals = {}
+    for kind in ("native", "python"):
+        ssp = tmp_path / f"{kind}.ssp"
+        assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(native_dir),
+                     "--vehicle-fmu", kind, "--out", str(ssp)]) == 0
+        member = "resources/VehicleNative.fmu" if kind == "native" else "resources/Vehicle.fmu"
+        with zipfile.ZipFile(ssp) as z:
+            names = set(z.namelist())
+            ssd = z.read("SystemStructure.ssd").decode()
+        assert member in names and f'source="{member}"' in ssd
+        execution = CosimExecution.from_ssp_file(str(ssp))
+        index = {s.name.decode(): s.index for s in execution.slave_infos()}
+        refs = {v.name.decode(): v.reference for v in execution.slave_variables(index["car1"])}
+        observer = CosimObserver.create_last_value()
+        execution.add_observer(observer)
+        execution.simulate_until(500 * 1_000_000)  # 0.5 s in integer nanoseconds
+        finals[kind] = np.array(observer.last_real_values(
+            index["car1"], [refs["wheelset[1].Fz_s"], refs["body.z"]]))
+    np.testing.assert_allclose(finals["native"], finals["python"], rtol=1e-9)
+    assert 1.0e5 < finals["native"][0] < 2.0e5  # a wheel load of the order of the static one
+
+
+def test_short_run_native_vs_python_on_one_car(native_dir):
+    """The one-car short study of the orchestrator tests, smooth rail: 1e-9 of peak."""
+    runs = [_run({**SHORT, "engine.vehicle_fmu": kind}, native_dir)
+            for kind in ("native", "python")]
+    assert _worst(runs[0], runs[1]) < 1e-9
