@@ -42,10 +42,17 @@ if _MISSING:
 pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"no native build tools: {_MISSING}")
 
 
+#: Set by :func:`test_fmu_tier_under_address_and_undefined_sanitizers` to run this module on a
+#: sanitizer build of the native FMU.
+SANITIZED_ENV = "TB_TEST_NATIVE_VEHICLE_FMU"
+
+
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     out = tmp_path_factory.mktemp("native")
     python = build_vehicle(out)
+    if os.environ.get(SANITIZED_ENV):
+        return python, Path(os.environ[SANITIZED_ENV])
     native = build_native_vehicle(out, python)
     return python, native
 
@@ -439,3 +446,79 @@ def test_runs_in_ecos_without_ld_preload(fmus, tmp_path):
         rows = list(csv.DictReader(fh))
     key = next(k for k in rows[0] if k.strip().endswith("wheelset[1].Fz[REAL]"))
     assert float(rows[-1][key]) == pytest.approx(TRAILER_STATIC_LOAD, rel=1e-12)
+
+
+# ---- robustness -----------------------------------------------------------------------------
+
+
+def _statm_rss_kib():
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="needs Linux /proc")
+def test_a_million_steps_and_ten_thousand_states_without_memory_growth(fmus, tmp_path):
+    d = Driver(fmus[1], tmp_path / "u")
+    d.start(tractor(), inputs=np.zeros(36))
+    fmu = d.fmu
+    do_step, component = fmu.fmi2DoStep, fmu.component
+    vrs = [d.vr[n] for n in INPUTS]
+    motion = rail_motion(1000, H, seed=4)
+
+    def run(n_steps, start):
+        for n in range(start, start + n_steps):
+            if n % 1000 == 0:
+                fmu.setReal(vrs, list(motion[(n // 1000) % 1000]))
+            do_step(component, n * H, H, 1)
+
+    run(10_000, 0)
+    states = [fmu.getFMUstate() for _ in range(3)]
+    for s in states:
+        fmu.freeFMUstate(s)
+    before = _statm_rss_kib()
+    run(990_000, 10_000)
+    for _ in range(10_000):  # each state holds about 40 kB: a leak would show as 400 MB
+        s = fmu.getFMUstate()
+        fmu.setFMUstate(s)
+        fmu.freeFMUstate(s)
+    after = _statm_rss_kib()
+    fz = d.get(["wheelset[1].Fz"])[0]
+    d.free()
+    assert after - before < 1024, f"RSS grew by {after - before} KiB"
+    assert math.isfinite(fz) and fz > 0.0
+
+
+def _libasan():
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        return None
+    path = subprocess.run([cc, "-print-file-name=libasan.so"], capture_output=True,
+                          text=True).stdout.strip()
+    return path if path and Path(path).is_file() else None
+
+
+def test_fmu_tier_under_address_and_undefined_sanitizers(fmus, tmp_path):
+    """This module's FMPy tests again, on a build with -fsanitize=address,undefined (any
+    out-of-bounds access, use after free or undefined behaviour aborts the run)."""
+    if os.environ.get(SANITIZED_ENV):
+        pytest.skip("already running on the sanitizer build")
+    libasan = _libasan()
+    if libasan is None:
+        pytest.skip("gcc's libasan is not installed")
+    fmu = build_native_vehicle(tmp_path, fmus[0], sanitize=True)
+    with zipfile.ZipFile(fmu) as z:
+        z.extract("binaries/linux64/VehicleNative.so", tmp_path)
+    dyn = subprocess.run(["readelf", "-d", str(tmp_path / "binaries/linux64/VehicleNative.so")],
+                         capture_output=True, text=True).stdout if shutil.which("readelf") else ""
+    assert not dyn or ("libasan" in dyn and "libubsan" in dyn), dyn
+    env = dict(os.environ, LD_PRELOAD=libasan, ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
+               UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1", **{SANITIZED_ENV: str(fmu)})
+    skip = ["sanitizers", "ecos", "needs_no_python", "carries_sources", "million_steps"]
+    out = subprocess.run([sys.executable, "-m", "pytest", __file__, "-q", "-p",
+                          "no:cacheprovider", "-k", " and ".join(f"not {k}" for k in skip)],
+                         cwd=Path(__file__).resolve().parents[2], env=env, capture_output=True,
+                         text=True, timeout=600)
+    report = out.stdout + out.stderr
+    assert out.returncode == 0, report[-4000:]
+    assert "AddressSanitizer" not in report and "runtime error" not in report, report[-4000:]
+    assert " passed" in out.stdout
