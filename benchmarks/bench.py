@@ -18,6 +18,10 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     vehicles' and the bridge's ``set``/``get``/``do_step`` calls (as seen by the master, FMU-side
     Python included) and the master's own work.
 
+``cosim_native_us_per_step``
+    The same with the 8 cars on the native (C) ``VehicleNative.fmu`` (``cosim_us_per_step`` keeps
+    the pythonfmu ``Vehicle.fmu``). Target ≤ 160 µs per macro step.
+
 ``gpdee_fraction``
     GPDEE time of one channel (``bridge.span1.mid.az``, default study, 300 GP points, 201 nodes)
     ÷ the time of the 300 deterministic runs it follows. Target < 0.10. The runs' time is the
@@ -47,14 +51,14 @@ import numpy as np
 logger = logging.getLogger("benchmarks")
 
 
-def _cosim_system(fmu_dir):
+def _cosim_system(fmu_dir, vehicle_fmu="python"):
     from orchestrator.algorithms import make_algorithm
     from orchestrator.cosim import CosimEngine
     from orchestrator.interface import WheelRailInterface
     from orchestrator.observers import Recorder
     from orchestrator.study import load_study
 
-    study = load_study(overrides={"track.irregularity": "none"})
+    study = load_study(overrides={"track.irregularity": "none", "engine.vehicle_fmu": vehicle_fmu})
     engine = CosimEngine(study, fmu_dir=fmu_dir)
     system = engine.system
 
@@ -83,9 +87,10 @@ def _timed(obj, name: str, bucket: str, totals: dict) -> None:
     setattr(obj, name, wrapper)
 
 
-def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000) -> dict:
+def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "python",
+                      key: str = "cosim") -> dict:
     """µs per co-simulation macro step (default case) and the split of that time."""
-    engine, system, fresh_algorithm = _cosim_system(fmu_dir)
+    engine, system, fresh_algorithm = _cosim_system(fmu_dir, vehicle_fmu)
     try:
         n_steps = min(n_steps, engine.grid.n_steps)
         alg = fresh_algorithm()
@@ -111,11 +116,16 @@ def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000) -> dict:
         instrumented = time.perf_counter() - t0
         split = {k: v / n_steps * 1e6 for k, v in sorted(totals.items())}
         split["master (everything else)"] = instrumented / n_steps * 1e6 - sum(split.values())
-        return {"cosim_us_per_step": us, "cosim_steps_timed": n_steps,
-                "cosim_split_us_per_step": split,
-                "cosim_fmi_calls_per_step": 3 * len(system.vehicles) + 5}
+        return {f"{key}_us_per_step": us, f"{key}_steps_timed": n_steps,
+                f"{key}_split_us_per_step": split,
+                f"{key}_fmi_calls_per_step": 3 * len(system.vehicles) + 5}
     finally:
         engine.close()
+
+
+def cosim_native_us_per_step(fmu_dir=None, n_steps: int = 2000) -> dict:
+    """:func:`cosim_us_per_step` with the 8 cars on the native (C) ``VehicleNative.fmu``."""
+    return cosim_us_per_step(fmu_dir, n_steps, vehicle_fmu="native", key="cosim_native")
 
 
 _STOCHASTIC_CHANNEL = "bridge.span1.mid.az"
@@ -225,6 +235,7 @@ def monolithic_us_per_step(fmu_dir=None, batch: int = 300,
 #: Measurement name → function(fmu_dir) → dict of results (merged into the JSON).
 MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "cosim_us_per_step": cosim_us_per_step,
+    "cosim_native_us_per_step": cosim_native_us_per_step,
     "monolithic_us_per_step": monolithic_us_per_step,
     "gpdee_fraction": gpdee_fraction,
     "speedup_2_workers": speedup_2_workers,

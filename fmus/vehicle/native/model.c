@@ -280,6 +280,8 @@ int vehicle_set_step_size(VehicleModel *m, double h, char *message, size_t size)
             m->step_map[3 * n + i][j] = f;
         }
     }
+    for (i = 0; i < TB_N_STEP_OUT; i++)
+        for (j = 0; j < TB_N_STEP_IN; j++) m->step_cols[j][i] = m->step_map[i][j];
     m->h = h;
     return 0;
 }
@@ -378,11 +380,14 @@ void vehicle_step(VehicleModel *m, const double *u, const double *v, const doubl
         z[57 + i] = v[i];
         z[69 + i] = a[i];
     }
-    for (i = 0; i < TB_N_STEP_OUT; i++) {
-        const double *row = m->step_map[i];
-        double acc = 0.0;
-        for (j = 0; j < TB_N_STEP_IN; j++) acc += row[j] * z[j];
-        next[i] = acc;
+    /* next = step_map z as a sum of columns: 57 independent accumulators (the compiler
+       vectorises the inner loop; a row-by-row dot product is one long dependency chain).
+       A zero entry of z (a wheelset DOF the rail does not move) adds exactly nothing. */
+    memset(next, 0, sizeof(next));
+    for (j = 0; j < TB_N_STEP_IN; j++) {
+        const double zj = z[j], *col = m->step_cols[j];
+        if (zj == 0.0) continue;
+        for (i = 0; i < TB_N_STEP_OUT; i++) next[i] += col[i] * zj;
     }
     memcpy(z, next, 45 * sizeof(double));
     for (i = 0; i < TB_N_WHEELSET; i++) {

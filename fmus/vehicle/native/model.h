@@ -43,6 +43,7 @@ typedef struct {
     double m_fw[TB_N_WHEELSET];                    /* (-m_w, -J_wx, +m_w) per wheelset */
     double K[TB_N_FREE][TB_N_FREE], C[TB_N_FREE][TB_N_FREE];
     double step_map[TB_N_STEP_OUT][TB_N_STEP_IN];  /* one step: next = step_map z[0:69] */
+    double step_cols[TB_N_STEP_IN][TB_N_STEP_OUT]; /* its transpose (column j = step_cols[j]) */
     double z[TB_N_STATE];                          /* state */
     double forces_s[TB_N_WHEELSET];                /* wheel forces without the wheelset inertia */
     double forces[TB_N_WHEELSET];                  /* wheel forces with the wheelset inertia */
