@@ -103,11 +103,14 @@ def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "pyt
         us = (time.perf_counter() - t0) / n_steps * 1e6
 
         totals: dict[str, float] = defaultdict(float)
+        # The FMI functions each Slave calls (Slave.set, .get, .do_step go through these
+        # attributes), so the split is by FMI call, FMU-side work included.
+        calls = (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "do_step"))
         for v in system.vehicles:
-            for method in ("set", "get", "do_step"):
-                _timed(v, method, f"vehicles.{method}", totals)
-        for method in ("set", "get", "do_step"):
-            _timed(system.bridge, method, f"bridge.{method}", totals)
+            for attr, label in calls:
+                _timed(v, attr, f"vehicles.{label}", totals)
+        for attr, label in calls:
+            _timed(system.bridge, attr, f"bridge.{label}", totals)
         alg = fresh_algorithm()
         totals.clear()
         t0 = time.perf_counter()

@@ -145,6 +145,8 @@ class CosimSystem:
         # wheel forces on the rail at the step end (Fz, Fy, Mx) by contact, see update_wheel_loads
         self.wheel_loads = np.zeros((3, nw))
         self._loads_s = np.zeros((3, nw))
+        self._acc_zyr = np.zeros((3, nw))  # buffers of update_wheel_loads
+        self._tmp_zyr = np.zeros((3, nw))
         self._signed_inertia = np.zeros((3, nw))  # (m, −m, −J) by contact, set by initialize
         self.board = self._make_board()
 
@@ -295,14 +297,18 @@ class CosimSystem:
         """
         ls = self._loads_s
         self.vehicle_loads(out=ls)
-        acc = self.deck_motion[6:9]
+        # rows (z̈, ÿ, θ̈) of the deck (+ irregularity) accelerations, into preallocated buffers
+        acc, tmp = self._acc_zyr, self._tmp_zyr
+        np.take(self.deck_motion[6:9], _FZ_FY_MX, axis=0, out=acc)
         if irregularity_motion is not None:
-            acc = acc + irregularity_motion[6:9]
+            np.take(irregularity_motion[6:9], _FZ_FY_MX, axis=0, out=tmp)
+            acc += tmp
         # rows (Fz, Fy, Mx) = (Fz_s, Fy_s, Mx_s) + (m, −m, −J) · (z̈, ÿ, θ̈); the negated products
         # are exact, so this equals Fy_s − m ÿ and Mx_s − J θ̈ to the last bit.
         wl = self.wheel_loads
-        np.multiply(acc.take(_FZ_FY_MX, axis=0), self._signed_inertia, out=wl)
-        wl += ls.take(_FZ_FY_MX, axis=0)
+        np.multiply(acc, self._signed_inertia, out=wl)
+        np.take(ls, _FZ_FY_MX, axis=0, out=tmp)
+        wl += tmp
 
     def set_contact_positions(self, x: np.ndarray, send: bool = True) -> None:
         self.br_in[0, :self.n_wheelsets] = x
