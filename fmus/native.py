@@ -24,6 +24,7 @@ import hashlib
 import logging
 import re
 import shutil
+import subprocess
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
@@ -235,8 +236,6 @@ def build_native_vehicle(out_dir: str | Path = ".", reference_fmu: str | Path | 
             options = {"CMAKE_C_FLAGS:STRING": f"-std=c99 -g {flags}",
                        "CMAKE_SHARED_LINKER_FLAGS:STRING": f"{flags} -lm"}
             configuration = "Debug"
-        import subprocess
-
         try:
             build_platform_binary(stage, build_dir, configuration=configuration,
                                   cmake_options=options)

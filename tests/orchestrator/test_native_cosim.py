@@ -179,3 +179,12 @@ def test_short_run_native_vs_python_on_one_car(native_dir):
     runs = [_run({**SHORT, "engine.vehicle_fmu": kind}, native_dir)
             for kind in ("native", "python")]
     assert _worst(runs[0], runs[1]) < 1e-9
+
+
+def test_build_native_from_the_cli(tmp_path, capsys):
+    out = tmp_path / "fmus"
+    assert main(["build", "--native", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("Vehicle.fmu", "VehicleNative.fmu", "Bridge.fmu"):
+        assert (out / name).is_file() and f"wrote {out / name}" in printed
+    assert interface_problems(out / "VehicleNative.fmu", out / "Vehicle.fmu") == []
