@@ -84,9 +84,14 @@ def _real_variables(root: ET.Element):
     return sorted(rows, key=lambda r: r[1])
 
 
-def _guid(reference_xml: bytes) -> str:
-    """A GUID fixed by the interface and the C sources (same sources → same GUID)."""
-    digest = hashlib.sha256(reference_xml)
+def _guid(root: ET.Element) -> str:
+    """A GUID fixed by the interface (variables, model structure) and the C sources: the same
+    sources give the same GUID (the reference's own GUID and build date do not enter)."""
+    digest = hashlib.sha256()
+    for part in ("UnitDefinitions", "TypeDefinitions", "ModelVariables", "ModelStructure"):
+        element = root.find(part)
+        if element is not None:
+            digest.update(ET.tostring(element))
     for name in (*C_SOURCES, *C_HEADERS):
         digest.update((NATIVE_DIR / name).read_bytes())
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
@@ -172,7 +177,7 @@ def stage_native_vehicle(stage: Path, reference_fmu: Path) -> Path:
 
     xml = _reference_xml(reference_fmu)
     root = ET.fromstring(xml)
-    guid = _guid(xml)
+    guid = _guid(root)
     sources = stage / "sources"
     sources.mkdir(parents=True)
     for name in (*C_SOURCES, *C_HEADERS):

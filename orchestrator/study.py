@@ -602,6 +602,10 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         raise StudyError("engine.fmu_dir", f"must be a directory path (text), got {fmu_dir!r}")
     engine = EngineConfig(name=_choice(en, "name", "engine", tuple(ENGINES)), fmu_dir=fmu_dir,
                           vehicle_fmu=_choice(en, "vehicle_fmu", "engine", VEHICLE_FMU_CHOICES))
+    if train.fmus and engine.name != "cosim":
+        raise StudyError("train.fmus", f"names vehicle FMUs for cars {sorted(train.fmus)}, which "
+                                       f"only the cosim engine runs (engine.name is "
+                                       f"{engine.name!r})")
 
     return Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
                  output=output, engine=engine, data=data)

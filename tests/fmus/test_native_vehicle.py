@@ -76,7 +76,7 @@ class Driver:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
-        self.fmu.instantiate(loggingOn=True, callbacks=None)
+        self.fmu.instantiate(loggingOn=False, callbacks=None)
         self.fmu.fmiCallLogger = None
 
     def start(self, params=None, inputs=None):
@@ -108,7 +108,10 @@ class Driver:
         return np.array(rows)
 
     def free(self):
-        self.fmu.freeInstance()
+        # fmi2FreeInstance only: unloading a pythonfmu library (FMPy's freeInstance also
+        # dlcloses it) while the host interpreter keeps objects it made crashes later calls
+        # (orchestrator/slaves.py does the same).
+        self.fmu.fmi2FreeInstance(self.fmu.component)
 
 
 def rail_motion(n, h, seed=0):
@@ -152,9 +155,10 @@ def test_interface_is_the_pythonfmu_vehicles(fmus):
     """Every variable: same name, value reference, causality, variability, initial, start,
     description (and unit, once declared) as the pythonfmu Vehicle."""
     py, nat = (read_model_description(str(f)) for f in fmus)
-    fields = ("name", "valueReference", "causality", "variability", "initial", "start",
-              "description", "unit", "declaredType")
-    rows = [[tuple(getattr(v, f, None) for f in fields) for v in md.modelVariables]
+    fields = ("name", "valueReference", "type", "causality", "variability", "initial", "start",
+              "description", "quantity", "unit", "displayUnit", "min", "max", "nominal")
+    rows = [[tuple(getattr(v, f, None) for f in fields)
+             + (getattr(v.declaredType, "name", None),) for v in md.modelVariables]
             for md in (py, nat)]
     assert rows[0] == rows[1]
     assert nat.coSimulation.modelIdentifier == "VehicleNative"

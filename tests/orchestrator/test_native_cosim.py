@@ -72,9 +72,9 @@ def test_mixed_train_equals_all_python(native_dir, python_crossing):
     assert _worst(mixed, python_crossing) < 1e-9
 
 
-def _broken_fmu(source, target, drop=("wheelset[3].Fz_s",), make_input=("speed",)):
-    """A copy of ``source`` whose modelDescription lacks ``drop`` and has ``make_input`` as
-    inputs (an FMU from elsewhere that does not carry the interface)."""
+def _broken_fmu(source, target, drop=("wheelset[3].Fz_s",), make_input=("speed",), units=None):
+    """A copy of ``source`` whose modelDescription lacks ``drop``, has ``make_input`` as
+    inputs and declares ``units`` (name → unit): an FMU from elsewhere."""
     import xml.etree.ElementTree as ET
 
     with zipfile.ZipFile(source) as z:
@@ -88,6 +88,8 @@ def _broken_fmu(source, target, drop=("wheelset[3].Fz_s",), make_input=("speed",
             sv.set("causality", "input")
             sv.set("variability", "continuous")
             sv.attrib.pop("initial", None)
+        if units and sv.get("name") in units:
+            sv.find("Real").set("unit", units[sv.get("name")])
     members["modelDescription.xml"] = ET.tostring(root)
     with zipfile.ZipFile(target, "w") as z:
         for name, data in members.items():
@@ -105,6 +107,13 @@ def test_interface_check_lists_what_is_missing(native_dir, tmp_path):
     assert len(problems) == 2
     assert "wheelset[3].Fz_s" in REQUIRED_OUTPUTS
     assert interface_problems(native_dir / "Bridge.fmu", native_dir / "Vehicle.fmu")
+    # units: compared where both declare one
+    ref = _broken_fmu(native_dir / "Vehicle.fmu", tmp_path / "Ref.fmu", drop=(), make_input=(),
+                      units={"wheelset[1].Fz_s": "N", "m_c": "kg"})
+    kn = _broken_fmu(native_dir / "VehicleNative.fmu", tmp_path / "Kn.fmu", drop=(),
+                     make_input=(), units={"wheelset[1].Fz_s": "kN", "m_c": "kg"})
+    assert interface_problems(kn, ref) == ["wheelset[1].Fz_s: unit kN, expected N"]
+    assert interface_problems(native_dir / "VehicleNative.fmu", ref) == []
 
 
 def test_bad_user_fmu_is_exit_2_naming_the_car_before_the_run(native_dir, tmp_path, capsys):
@@ -124,6 +133,8 @@ def test_bad_user_fmu_is_exit_2_naming_the_car_before_the_run(native_dir, tmp_pa
         CosimEngine(absent, fmu_dir=native_dir)
     with pytest.raises(StudyError, match="train.fmus.9"):
         load_study(overrides={"train.fmus": {"9": str(bad)}})
+    with pytest.raises(StudyError, match="only the cosim engine"):
+        load_study(overrides={"train.fmus": {"1": str(bad)}, "engine.name": "monolithic"})
 
 
 def test_native_requested_where_not_built_is_exit_2(tmp_path, fmu_dir, capsys):
