@@ -195,6 +195,26 @@ def stage_native_vehicle(stage: Path, reference_fmu: Path) -> Path:
     return stage
 
 
+def _compile(stage: Path, build_dir: Path, configuration: str, options: dict[str, str]) -> None:
+    """FMPy's source-FMU build (``fmpy.build.build_platform_binary``: its CMake project and
+    settings), with CMake's output captured: logged at debug level, shown when it fails."""
+    import fmpy
+    from fmpy.build import create_cmake_settings
+
+    create_cmake_settings(stage, build_dir, configuration=configuration, cmake_options=options)
+    project = Path(fmpy.__file__).resolve().parent / "c-code"
+    cmake = shutil.which("cmake") or "cmake"
+    for command in ([cmake, "-S", project.as_posix(), "-B", build_dir.as_posix()],
+                    [cmake, "--build", build_dir.as_posix(), "--target", "install", "--config",
+                     configuration]):
+        done = subprocess.run(command, capture_output=True, text=True)
+        logger.debug("%s\n%s%s", " ".join(command), done.stdout, done.stderr)
+        if done.returncode != 0:
+            raise RuntimeError(f"compiling the native vehicle FMU failed ({' '.join(command)} "
+                               f"exited with {done.returncode}):\n"
+                               f"{(done.stdout + done.stderr)[-3000:]}")
+
+
 def build_native_vehicle(out_dir: str | Path = ".", reference_fmu: str | Path | None = None, *,
                          sanitize: bool = False, file_name: str = NATIVE_VEHICLE_FMU) -> Path:
     """Compile the native vehicle into ``out_dir/VehicleNative.fmu``; return its path.
@@ -217,8 +237,6 @@ def build_native_vehicle(out_dir: str | Path = ".", reference_fmu: str | Path | 
     RuntimeError
         No C compiler or CMake (the message says which), or the compilation failed.
     """
-    from fmpy.build import build_platform_binary
-
     missing = compiler_available()
     if missing:
         raise RuntimeError(f"cannot build the native vehicle FMU: {missing}")
@@ -241,11 +259,7 @@ def build_native_vehicle(out_dir: str | Path = ".", reference_fmu: str | Path | 
             options = {"CMAKE_C_FLAGS:STRING": f"-std=c99 -g {flags}",
                        "CMAKE_SHARED_LINKER_FLAGS:STRING": f"{flags} -lm"}
             configuration = "Debug"
-        try:
-            build_platform_binary(stage, build_dir, configuration=configuration,
-                                  cmake_options=options)
-        except subprocess.CalledProcessError as exc:
-            raise RuntimeError(f"compiling the native vehicle FMU failed ({exc})") from None
+        _compile(stage, build_dir, configuration, options)
         fmu = out / file_name
         partial = out / f".{file_name}.partial"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:

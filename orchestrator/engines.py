@@ -158,7 +158,7 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
                                         f"`trainbridge build --out {d}`)")
         return paths
     from fmus.build import DEFAULT_CONTACTS, build_all
-    from fmus.native import compiler_available
+    from fmus.native import build_native_vehicle, compiler_available
 
     n = max(int(n_contacts), DEFAULT_CONTACTS)
     entry = fmu_cache_dir() / f"fmus-{_sources_hash(n)}-nc{n}"
@@ -169,11 +169,16 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
     logger.info("building the FMUs into the cache %s (once per version of fmus/)", entry)
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))
     try:
+        vehicle, _ = build_all(tmp, n)
         missing = compiler_available()
+        if missing is None:
+            try:
+                build_native_vehicle(tmp, vehicle)
+            except RuntimeError as exc:  # a broken toolchain must not stop the python vehicles
+                missing = str(exc)
         if missing:
             logger.warning("the native vehicle FMU is not built (%s): the cars run the "
                            "pythonfmu Vehicle.fmu", missing)
-        build_all(tmp, n, native=missing is None)
         try:
             tmp.rename(entry)
         except OSError:  # another process finished first

@@ -189,6 +189,18 @@ def test_fmu_carries_sources_and_build_description(fmus, tmp_path):
     assert binary.is_file()
 
 
+def test_sources_compile_without_warnings(fmus, tmp_path):
+    """C99, -Wall -Wextra -Wpedantic, warnings as errors, on the sources the FMU carries."""
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    with zipfile.ZipFile(fmus[1]) as z:
+        z.extractall(tmp_path)
+    src = tmp_path / "sources"
+    out = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                          "-fsyntax-only", "-I", str(src), str(src / "model.c"),
+                          str(src / "fmi2.c")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+
+
 def test_binary_needs_no_python(fmus, tmp_path):
     """The shared library links the C library only (no libpython, NumPy or SciPy)."""
     with zipfile.ZipFile(fmus[1]) as z:

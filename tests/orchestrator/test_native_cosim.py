@@ -5,13 +5,14 @@ vehicle implementations share no code, so agreement to 1e-9 of peak on the whole
 crossing checks the C model, its FMI layer and the master's handling of either FMU.
 """
 
+import contextlib
+import io
 import zipfile
 
 import h5py
 import numpy as np
 import pytest
 
-from fmus.build import build_all
 from fmus.native import compiler_available
 from orchestrator.cli import main
 from orchestrator.cosim import CosimEngine
@@ -29,8 +30,13 @@ ALL_CHANNELS = ["bridge.*", "car*.*"]
 
 @pytest.fixture(scope="module")
 def native_dir(tmp_path_factory):
+    """The three FMUs, built by ``trainbridge build --native`` (the README's command)."""
     out = tmp_path_factory.mktemp("fmus_native")
-    build_all(out, native=True)
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["build", "--native", "--out", str(out)]) == 0
+    for name in ("Vehicle.fmu", "VehicleNative.fmu", "Bridge.fmu"):
+        assert (out / name).is_file() and f"wrote {out / name}" in printed.getvalue()
     return out
 
 
@@ -98,6 +104,7 @@ def _broken_fmu(source, target, drop=("wheelset[3].Fz_s",), make_input=("speed",
 
 
 def test_interface_check_lists_what_is_missing(native_dir, tmp_path):
+    # the two FMUs `trainbridge build --native` wrote carry the interface
     assert interface_problems(native_dir / "VehicleNative.fmu", native_dir / "Vehicle.fmu") == []
     assert interface_problems(native_dir / "Vehicle.fmu", native_dir / "Vehicle.fmu") == []
     bad = _broken_fmu(native_dir / "VehicleNative.fmu", tmp_path / "MyCar.fmu")
@@ -191,11 +198,3 @@ def test_short_run_native_vs_python_on_one_car(native_dir):
             for kind in ("native", "python")]
     assert _worst(runs[0], runs[1]) < 1e-9
 
-
-def test_build_native_from_the_cli(tmp_path, capsys):
-    out = tmp_path / "fmus"
-    assert main(["build", "--native", "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
-    for name in ("Vehicle.fmu", "VehicleNative.fmu", "Bridge.fmu"):
-        assert (out / name).is_file() and f"wrote {out / name}" in printed
-    assert interface_problems(out / "VehicleNative.fmu", out / "Vehicle.fmu") == []
