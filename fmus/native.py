@@ -13,9 +13,10 @@ its ``modelDescription.xml`` is the source of truth:
   variable stops the compile instead of drifting.
 
 The FMI headers come from FMPy's bundled copy (``fmpy/c-code``). The binary is compiled by FMPy's
-source-FMU build (``fmpy.build.build_platform_binary``: CMake and the system C compiler), from
-the ``sources/`` the FMU carries, with ``sources/buildDescription.xml`` (FMI 3.0 build
-description, also understood by FMI 2.0 tools that rebuild source FMUs) beside them.
+source-FMU build (FMPy's CMake project and settings, the system C compiler), from the
+``sources/`` the FMU carries. FMI 2.0 tools find the files in the ``SourceFiles`` list of
+``modelDescription.xml``; ``sources/buildDescription.xml`` says the same in the FMI 3.0 build
+description format, which newer tools read.
 """
 
 from __future__ import annotations

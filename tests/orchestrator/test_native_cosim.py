@@ -198,3 +198,22 @@ def test_short_run_native_vs_python_on_one_car(native_dir):
             for kind in ("native", "python")]
     assert _worst(runs[0], runs[1]) < 1e-9
 
+
+
+def test_build_cache_holds_the_native_vehicle_where_a_compiler_exists(tmp_path, monkeypatch):
+    """The default (auto) runs native from the cache; without a compiler, python (no error)."""
+    import fmus.native
+    from orchestrator.engines import locate_fmus
+    from orchestrator.vehicle_fmus import vehicle_plan
+
+    study = load_study(overrides=SHORT)
+    monkeypatch.setenv("TRAINBRIDGE_CACHE", str(tmp_path / "with"))
+    vehicle, _ = locate_fmus()
+    assert (vehicle.parent / "VehicleNative.fmu").is_file()
+    assert vehicle_plan(study, vehicle).kinds == ("native",)
+    assert locate_fmus()[0] == vehicle  # built once
+    monkeypatch.setenv("TRAINBRIDGE_CACHE", str(tmp_path / "without"))
+    monkeypatch.setattr(fmus.native, "compiler_available", lambda: "no C compiler (test)")
+    vehicle, _ = locate_fmus()
+    assert not (vehicle.parent / "VehicleNative.fmu").exists()
+    assert vehicle_plan(study, vehicle).kinds == ("python",)
