@@ -192,10 +192,13 @@ def test_export_ssp_with_native_vehicles_runs_in_libcosim(native_dir, tmp_path):
     assert 1.0e5 < finals["native"][0] < 2.0e5  # a wheel load of the order of the static one
 
 
-def test_short_run_native_vs_python_on_one_car(native_dir):
-    """The one-car short study of the orchestrator tests, smooth rail: 1e-9 of peak."""
-    runs = [_run({**SHORT, "engine.vehicle_fmu": kind}, native_dir)
+@pytest.mark.parametrize("coupling", ["jacobi", "iterative"])
+def test_other_couplings_native_vs_python_on_one_car(native_dir, coupling):
+    """The one-car short study, smooth rail, 1e-9 of peak; ``iterative`` rolls the native
+    vehicle back with fmi2GetFMUstate/fmi2SetFMUstate every step."""
+    runs = [_run({**SHORT, "engine.vehicle_fmu": kind, "coupling.name": coupling}, native_dir)
             for kind in ("native", "python")]
+    assert runs[0].meta["iterations_max"] >= (2 if coupling == "iterative" else 1)
     assert _worst(runs[0], runs[1]) < 1e-9
 
 
