@@ -58,11 +58,12 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "all": ("alignment", "cross_level", "vertical"),
 }
 PSD_NAMES = ("german-low", "german-high")
-#: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
-VEHICLE_FMU_CHOICES = ("auto", "native", "python")
 #: At least this many time steps per period of the shortest excited wavelength (model.md).
 STEPS_PER_SHORTEST_PERIOD = 20
 MAX_SPEED_KMH = 600.0
+
+#: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
+VEHICLE_FMU_CHOICES = ("auto", "native", "python")
 
 
 class StudyError(ValueError):
