@@ -72,7 +72,8 @@ def _cmd_run(args) -> int:
         def progress(done: int) -> None:
             bar.update(done - bar.n)
 
-        outcome = run_once(study, out=args.out, plot_dir=args.plot, progress=progress)
+        outcome = run_once(study, out=args.out, plot_dir=args.plot, progress=progress,
+                           overwrite=args.overwrite)
     r = outcome.result
     print(f"engine {r.meta.get('engine')}, coupling {r.meta.get('coupling')}, "
           f"{grid.n_steps} steps of {grid.h:g} s, wall time {r.wall_time:.1f} s")
@@ -140,7 +141,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
-    p.add_argument("--out", required=True, metavar="FILE.h5", help="result file")
+    p.add_argument("--out", required=True, metavar="FILE.h5",
+                   help="result file (an earlier single run there is replaced)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="also replace a PDEM/MCS study or a foreign file at --out")
     p.add_argument("--plot", default=None, metavar="DIR", help="also write figures here")
     p.set_defaults(func=_cmd_run)
 

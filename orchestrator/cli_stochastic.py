@@ -84,10 +84,12 @@ def _cmd_compare(args) -> int:
     from .results import ResultFileError
     from .stochastic import compare_results
 
-    for p in (args.pdem, args.mcs):
-        if not Path(p).is_file():
-            raise InputError(f"result file {p} does not exist")
+    from .results import check_result_file
+
     try:
+        for p, label in ((args.pdem, "PDEM.h5"), (args.mcs, "MCS.h5")):
+            if "method" not in check_result_file(p, label, statistics=True):
+                raise ResultFileError(f"{label} {p} is a single run, not a PDEM or MCS study")
         summary = compare_results(args.pdem, args.mcs)
     except ResultFileError as exc:
         raise InputError(str(exc)) from None
@@ -109,11 +111,17 @@ def _cmd_plot(args) -> int:
 
     from .figures import plot_stochastic
 
+    from .results import ResultFileError, check_result_file
+    from .stochastic import check_figure_folder
+
     path = Path(args.file)
-    if not path.is_file():
-        raise InputError(f"result file {path} does not exist")
-    if args.mcs is not None and not Path(args.mcs).is_file():
-        raise InputError(f"--mcs file {args.mcs} does not exist")
+    check_figure_folder(args.out, "--out")
+    try:
+        check_result_file(path, "FILE.h5", statistics=True)
+        if args.mcs is not None:
+            check_result_file(args.mcs, "--mcs", statistics=True)
+    except ResultFileError as exc:
+        raise InputError(str(exc)) from None
     with h5py.File(path, "r") as f:
         stochastic = "probabilities" in f
     if stochastic:

@@ -24,10 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .study import StudyError
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["RunResult", "ENGINES", "make_engine", "engine_class", "locate_fmus",
-           "fmu_cache_dir"]
+           "fmu_cache_dir", "fmu_provenance", "fmu_record"]
 
 
 @dataclass
@@ -126,6 +128,70 @@ def _sources_hash(n_contacts: int) -> str:
     return digest.hexdigest()[:16]
 
 
+def _fmu_problem(path: Path) -> str:
+    """Why ``path`` is not a usable FMU archive ("truncated", "corrupt", ...), or ``""``."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "modelDescription.xml" not in z.namelist():
+                return "not an FMU (it has no modelDescription.xml)"
+            bad = z.testzip()
+    except zipfile.BadZipFile:
+        return "truncated or corrupt (not a zip archive)"
+    except (OSError, EOFError) as exc:
+        return f"unreadable ({exc})"
+    return f"corrupt (member {bad} fails its CRC)" if bad else ""
+
+
+def fmu_provenance(paths) -> list[dict]:
+    """What identifies each FMU that runs: path, sha256, and its model description's stamps.
+
+    Parameters
+    ----------
+    paths : iterable of Path
+        The ``.fmu`` archives.
+
+    Returns
+    -------
+    list of dict
+        Per FMU: ``name``, ``path`` (absolute), ``sha256``, ``size`` [bytes], ``guid``,
+        ``generation_tool``, ``generated``, ``fmi_version`` (from ``modelDescription.xml``).
+    """
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    out = []
+    for p in paths:
+        p = Path(p).resolve()
+        digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        with zipfile.ZipFile(p) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+        out.append({"name": p.name, "path": str(p), "sha256": digest, "size": p.stat().st_size,
+                    "guid": root.get("guid", ""), "generation_tool": root.get("generationTool", ""),
+                    "generated": root.get("generationDateAndTime", ""),
+                    "fmi_version": root.get("fmiVersion", "")})
+    return out
+
+
+def fmu_record(study, engine: str | None = None, fmu_dir: str | Path | None = None) -> str:
+    """The FMUs a run of ``study`` will execute, as JSON for a result file's ``fmus`` attribute.
+
+    Locates (and checks, :func:`locate_fmus`) the co-simulation's FMUs now, in the calling
+    process, so that a missing or damaged FMU is refused before any computation. The monolithic
+    engine executes no FMU: ``"[]"``.
+    """
+    import json
+
+    from .layout import train_layout
+
+    if (engine or study.engine.name) != "cosim":
+        return "[]"
+    paths = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
+                        n_contacts=train_layout(study.train.cars).n_contacts)
+    return json.dumps(fmu_provenance(paths))
+
+
 def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tuple[Path, Path]:
     """Paths of ``Vehicle.fmu`` and ``Bridge.fmu``.
 
@@ -143,16 +209,21 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
 
     Raises
     ------
-    FileNotFoundError
-        ``fmu_dir`` lacks one of the FMUs.
+    StudyError
+        ``fmu_dir`` lacks one of the FMUs, or holds a truncated or corrupt one (``--fmu-dir``
+        is named). A corrupt FMU in the cache is not an error: the entry is rebuilt.
     """
     if fmu_dir is not None:
         d = Path(fmu_dir)
         paths = d / "Vehicle.fmu", d / "Bridge.fmu"
         for p in paths:
             if not p.is_file():
-                raise FileNotFoundError(f"{p} does not exist (build it with "
-                                        f"`trainbridge build --out {d}`)")
+                raise StudyError("--fmu-dir", f"{d}: {p} does not exist (build it with "
+                                              f"`trainbridge build --out {d}`)")
+            problem = _fmu_problem(p)
+            if problem:
+                raise StudyError("--fmu-dir", f"{d}: {p} is {problem}; rebuild it with "
+                                              f"`trainbridge build --out {d}`")
         return paths
     from fmus.build import DEFAULT_CONTACTS, build_all
 
@@ -160,7 +231,13 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
     entry = fmu_cache_dir() / f"fmus-{_sources_hash(n)}-nc{n}"
     paths = entry / "Vehicle.fmu", entry / "Bridge.fmu"
     if all(p.is_file() for p in paths):
-        return paths
+        broken = [(p, _fmu_problem(p)) for p in paths]
+        broken = [(p, why) for p, why in broken if why]
+        if not broken:
+            return paths
+        for p, why in broken:
+            logger.warning("the cached FMU %s is %s: rebuilding the cache entry", p, why)
+        shutil.rmtree(entry, ignore_errors=True)
     entry.parent.mkdir(parents=True, exist_ok=True)
     logger.info("building the FMUs into the cache %s (once per version of fmus/)", entry)
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))

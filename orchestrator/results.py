@@ -16,6 +16,7 @@ when written.
 from __future__ import annotations
 
 import logging
+import os
 import time as _time
 from collections.abc import Mapping, Sequence
 from importlib import metadata
@@ -23,9 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .filelock import temporary_path
+
 logger = logging.getLogger(__name__)
 
-__all__ = ["ResultWriter", "write_run", "read_result", "ResultFileError"]
+__all__ = ["ResultWriter", "write_run", "read_result", "ResultFileError", "check_result_file",
+           "missing_statistics"]
 
 
 class ResultFileError(ValueError):
@@ -94,7 +98,8 @@ class ResultWriter:
                         int(self.done_mask.sum()), self.n_samples)
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        f = self._file = h5py.File(self.path, "w")
+        tmp = temporary_path(self.path)
+        f = self._file = h5py.File(tmp, "w")
         f.attrs["study"] = study_toml
         f.attrs["version"] = _version()
         f.attrs["engine"] = engine
@@ -114,8 +119,10 @@ class ResultWriter:
             g.attrs["unit"] = unit
             g.attrs["description"] = description
             g.create_dataset("samples", shape=(self.n_samples, self.n_points), dtype="f8",
-                             fillvalue=np.nan, chunks=(1, self.n_points))
-        f.flush()
+                             fillvalue=np.nan, chunks=(1, self.n_points), fletcher32=True)
+        f.close()
+        os.replace(tmp, self.path)  # the complete skeleton appears at once (filelock.py)
+        self._file = h5py.File(self.path, "r+")
 
     def _check_compatible(self, study_toml, time, n_samples) -> None:
         f = self._file
@@ -229,7 +236,59 @@ class ResultWriter:
     def _replace(self, key: str, data: np.ndarray) -> None:
         if key in self._file:
             del self._file[key]
-        self._file.create_dataset(key, data=data)
+        _create_checked(self._file, key, data)
+
+    def swap_statistics(self, name: str, arrays: Mapping[str, np.ndarray],
+                        attrs: Mapping[str, Mapping[str, object]], key: str) -> None:
+        """Replace the statistics of channel ``name`` at once, and mark them final.
+
+        The datasets are written into a staging group ``/staging/<name>`` and flushed; then the
+        channel's ``statistics_complete`` mark is removed, its old statistics are deleted, the
+        staged ones are moved in (HDF5 link moves), and the mark is set to ``key``. A kill at
+        any moment leaves either the old final statistics or an unmarked channel, which
+        :func:`missing_statistics` reports and a rerun recomputes.
+
+        Parameters
+        ----------
+        name : str
+            Channel name.
+        arrays : mapping of str to ndarray
+            Dataset path relative to ``channels/<name>/`` (``"mean"``, ``"extreme/pdf"``, ...).
+        attrs : mapping of str to mapping
+            Relative object path → attributes to set on it after the move.
+        key : str
+            The settings the statistics were computed with (see :func:`missing_statistics`).
+        """
+        f = self._file
+        if name not in f["channels"]:
+            raise KeyError(f"no channel {name} in {self.path}")
+        stage = f"staging/{name}"
+        if stage in f:
+            del f[stage]
+        for rel, values in arrays.items():
+            if rel == "samples":
+                raise ValueError("write samples with write_sample")
+            _create_checked(f, f"{stage}/{rel}", np.asarray(values))
+        f.flush()
+        channel = f[f"channels/{name}"]
+        if "statistics_complete" in channel.attrs:
+            del channel.attrs["statistics_complete"]
+        f.attrs["statistics_complete"] = False
+        f.flush()
+        for rel in list(channel):
+            if rel != "samples":
+                del channel[rel]
+        for rel in list(f[stage]):
+            f.move(f"{stage}/{rel}", f"channels/{name}/{rel}")
+        del f[stage]
+        if not len(f["staging"]):
+            del f["staging"]
+        for rel, values in attrs.items():
+            node = channel[rel] if rel else channel
+            for attr, value in values.items():
+                node.attrs[attr] = value
+        channel.attrs["statistics_complete"] = key
+        f.flush()
 
     # -- closing ------------------------------------------------------------------------------
 
@@ -247,26 +306,134 @@ class ResultWriter:
         self.close()
 
 
-def write_run(path: str | Path, result, study_toml: str) -> Path:
+def _create_checked(parent, key: str, data: np.ndarray):
+    """A dataset with a Fletcher-32 checksum per chunk, so that damage is found on reading."""
+    data = np.asarray(data)
+    if data.ndim == 0 or data.size == 0:
+        return parent.create_dataset(key, data=data)
+    return parent.create_dataset(key, data=data, fletcher32=True)
+
+
+def missing_statistics(f) -> list[str]:
+    """Channels of an open stochastic result file whose statistics are not final.
+
+    A channel's statistics are final when its attribute ``statistics_complete`` equals the root
+    attribute ``statistics_settings`` (the settings of the last statistics phase, as JSON); the
+    root attribute ``statistics_complete`` is true when every channel's are.
+
+    Parameters
+    ----------
+    f : h5py.File
+
+    Returns
+    -------
+    list of str
+        The channel names still to be computed (empty: all final).
+    """
+    want = f.attrs.get("statistics_settings")
+    return [name for name in f["channels"]
+            if want is None or f[f"channels/{name}"].attrs.get("statistics_complete") != want]
+
+
+def _walk_datasets(group, path: Path, setting: str) -> None:
+    import h5py
+
+    for key in group:
+        try:
+            node = group[key]
+            if isinstance(node, h5py.Group):
+                _walk_datasets(node, path, setting)
+            else:
+                node[()]
+        except (OSError, KeyError, RuntimeError, ValueError) as exc:
+            raise ResultFileError(f"{setting} {path} is damaged: {group.name.rstrip('/')}/{key} "
+                                  f"cannot be read ({exc}); recompute it (rerun the command "
+                                  "that wrote it with --overwrite)") from None
+
+
+def check_result_file(path: str | Path, setting: str = "FILE", *,
+                      statistics: bool = False, deep: bool = True) -> dict:
+    """Refuse a missing, non-HDF5, truncated, damaged or foreign file before it is used.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    setting : str
+        The argument that named it, for the messages.
+    statistics : bool
+        Also require final statistics of every channel (PDEM and MCS files).
+    deep : bool
+        Read every dataset, so that a damaged block (checksums, broken metadata) is found now.
+
+    Returns
+    -------
+    dict
+        The root attributes.
+
+    Raises
+    ------
+    ResultFileError
+        Naming the file and what is wrong with it.
+    """
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise ResultFileError(f"{setting} {path} does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        text = str(exc)
+        why = ("truncated: it is shorter than its header says" if "truncated" in text
+               else "not an HDF5 file" if "signature" in text else text)
+        raise ResultFileError(f"{setting} {path} is not a trainbridge result file ({why})") \
+            from None
+    with f:
+        lacks = [k for k in ("time", "front_position", "channels") if k not in f]
+        lacks += [f"attribute {a}" for a in ("study", "version") if a not in f.attrs]
+        if lacks:
+            raise ResultFileError(f"{setting} {path} is not a trainbridge result file (it lacks "
+                                  f"{', '.join(lacks)})")
+        if deep:
+            _walk_datasets(f, path, setting)
+        attrs = dict(f.attrs)
+        if statistics and "method" in f.attrs:
+            missing = missing_statistics(f)
+            if missing:
+                raise ResultFileError(
+                    f"{setting} {path} has incomplete statistics: {', '.join(missing)} "
+                    "(a run was stopped during its statistics phase, or never reached it); "
+                    "rerun the same pdem/mcs command to finish them")
+    return attrs
+
+
+def write_run(path: str | Path, result, study_toml: str,
+              attrs: Mapping[str, object] | None = None) -> Path:
     """Write one :class:`~orchestrator.engines.RunResult` (``n_samples = 1``), replacing the file.
 
-    The root ``wall_time`` is the run's own wall time.
+    The whole file is written under a temporary name in the same folder and renamed into place
+    (:mod:`orchestrator.filelock`), so a reader never sees it half written. The root
+    ``wall_time`` is the run's own wall time; ``attrs`` are further root attributes.
     """
-    writer = ResultWriter(path, study_toml=study_toml, engine=result.meta.get("engine", ""),
+    path = Path(path)
+    tmp = temporary_path(path)
+    extra = {k: v for k, v in result.meta.items()
+             if k not in ("engine", "coupling") and isinstance(v, (int, float, str))}
+    extra.update(attrs or {})
+    writer = ResultWriter(tmp, study_toml=study_toml, engine=result.meta.get("engine", ""),
                           coupling=result.meta.get("coupling", ""), time=result.time,
                           front_position=result.front_position,
                           channels={c: (result.units[c], result.descriptions[c])
                                     for c in result.channels},
-                          n_samples=1, resume=False,
-                          attrs={k: v for k, v in result.meta.items()
-                                 if k not in ("engine", "coupling")
-                                 and isinstance(v, (int, float, str))})
+                          n_samples=1, resume=False, attrs=extra)
     try:
         writer.write_sample(0, result.channels)
         writer._t_open = _time.perf_counter() - result.wall_time
     finally:
         writer.close()
-    return Path(path)
+    os.replace(tmp, path)
+    return path
 
 
 def read_result(path: str | Path, channels: Sequence[str] | None = None) -> dict:

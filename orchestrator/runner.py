@@ -13,7 +13,7 @@ from pathlib import Path
 from .engines import RunResult, make_engine
 from .interface import irregularity_sample
 from .results import write_run
-from .study import Study
+from .study import Study, StudyError
 
 logger = logging.getLogger(__name__)
 
@@ -29,9 +29,32 @@ class RunOutcome:
     figures: list[Path] = field(default_factory=list)
 
 
+def _check_replaceable(path: Path, overwrite: bool) -> None:
+    """Refuse to replace anything but a single-run result without ``overwrite``."""
+    if overwrite or not path.exists():
+        return
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            method = f.attrs.get("method")
+            ours = "study" in f.attrs and "channels" in f
+    except OSError:
+        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
+                                  "pass --overwrite to replace it, or choose another --out") \
+            from None
+    if method is not None:
+        raise StudyError("--out", f"{path} holds a {str(method).upper()} study; `run` would "
+                                  "replace it: pass --overwrite to do so, or choose another "
+                                  "--out")
+    if not ours:
+        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
+                                  "pass --overwrite to replace it, or choose another --out")
+
+
 def run_once(study: Study, *, out: str | Path, seed: int | None = None,
              plot_dir: str | Path | None = None, progress=None,
-             fmu_dir: str | Path | None = None) -> RunOutcome:
+             fmu_dir: str | Path | None = None, overwrite: bool = False) -> RunOutcome:
     """One deterministic run of a study (smooth rail or one irregularity sample), written to HDF5.
 
     Parameters
@@ -48,11 +71,38 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
         ``progress(n_steps_done)`` (co-simulation engine).
     fmu_dir : str or Path, optional
         FMU directory for the co-simulation (default: study, then build cache).
+    overwrite : bool
+        Replace ``out`` even when it holds a PDEM or MCS study or a foreign file (an earlier
+        single run is always replaced).
 
     Returns
     -------
     RunOutcome
+
+    Raises
+    ------
+    StudyError
+        Before any computation: ``out`` is locked by another command, is a file ``run`` must
+        not replace, or its folder cannot be written; ``plot_dir`` is a file; the FMUs are
+        missing or damaged; the run would not fit in memory (the estimate is named).
     """
+    from .budget import check_budget, estimate, step_setting
+    from .engines import fmu_record
+    from .filelock import output_lock
+    from .stochastic import check_figure_folder
+
+    path = Path(out)
+    if plot_dir is not None:
+        check_figure_folder(plot_dir, "--plot")
+    check_budget(estimate(study), steps=step_setting(study), out=path)
+    fmus = fmu_record(study, None, fmu_dir)
+    with output_lock(path, "--out"):
+        _check_replaceable(path, overwrite)
+        return _run_once_locked(study, path, seed, plot_dir, progress, fmu_dir, fmus)
+
+
+def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
+                     fmus: str) -> RunOutcome:
     irregularity = irregularity_sample(study, seed=seed)
     options = {}
     if study.engine.name == "cosim":
@@ -69,7 +119,7 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
             close()
     result.meta.setdefault("irregularity", study.track.irregularity)
     result.meta.setdefault("seed", int(study.track.seed if seed is None else seed))
-    path = write_run(out, result, study.toml_text)
+    path = write_run(out, result, study.stored_toml_text, attrs={"fmus": fmus})
     figures = []
     if plot_dir is not None:
         from .plots import plot_run
@@ -81,8 +131,12 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
 
 def build_fmus(*, out: str | Path, n_contacts: int) -> tuple[Path, Path]:
     """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``)."""
-    if int(n_contacts) != n_contacts or n_contacts < 1:
-        raise ValueError(f"--contacts must be a positive integer, got {n_contacts}")
+    if isinstance(n_contacts, bool) or int(n_contacts) != n_contacts or n_contacts < 1:
+        raise StudyError("--contacts", f"must be a positive integer (four per car of the "
+                                       f"longest train), got {n_contacts}")
+    from .filelock import check_output_folder
+
+    check_output_folder(Path(out) / "Vehicle.fmu", "--out")
     from fmus.build import build_all
 
     return build_all(out, int(n_contacts))

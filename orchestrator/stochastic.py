@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -294,18 +295,23 @@ def _check_existing(path: Path, study: Study, meta: Mapping[str, object],
     with f:
         problems = []
         text = f.attrs.get("study")
-        if text is not None and text != study.toml_text:
+        if text is not None and text != study.stored_toml_text:
             try:
                 old = _flatten(tomllib.loads(str(text)))
             except tomllib.TOMLDecodeError:
                 old = {}
-            new = _flatten(study.data)
+            new = _flatten(tomllib.loads(study.stored_toml_text))
             keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             shown = ", ".join(f"{k} = {old.get(k)!r} in the file, {new.get(k)!r} now"
                               for k in keys[:6])
             problems.append(f"the study differs ({shown or 'its text'})")
         for key, value in meta.items():
             stored = f.attrs.get(key)
+            if key == "fmus":  # provenance, not a setting: the FMUs may have been rebuilt
+                if stored is not None and str(stored) != str(value):
+                    logger.warning("%s was started with other FMUs (%s); this session runs %s",
+                                   path, stored, value)
+                continue
             if stored is not None and str(stored) != str(value):
                 problems.append(f"{key} = {stored!r} in the file, {value!r} now")
         if "points" in f and not problems:
@@ -328,10 +334,27 @@ def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
     return study, engine, names
 
 
+def _check_size(study: Study, engine: str | None, settings: StochasticSettings | None,
+                n_samples: int, n_dim: int, setting: str, out) -> None:
+    """Refuse, before the points are drawn, a study that cannot fit (:mod:`.budget`)."""
+    from .budget import check_budget, estimate, step_setting
+
+    settings = settings or StochasticSettings()
+    study, engine, names = _prepare(study, engine, settings)
+    batch = settings.batch_size or (min(50, n_samples) if engine == "monolithic" else 1)
+    check_budget(estimate(study, n_samples=n_samples, n_dim=n_dim, n_channels=len(names),
+                          n_grid=settings.n_grid, batch=batch, engine=engine),
+                 steps=step_setting(study), samples=setting, out=out)
+
+
 def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarray,
          meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
          settings: StochasticSettings | None, overwrite: bool, progress: bool
          ) -> StochasticOutcome:
+    """Check everything that can be checked, then run under the output's lock."""
+    from .engines import fmu_record
+    from .filelock import check_output_folder, output_lock
+
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
@@ -339,12 +362,40 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("--out", f"must be an HDF5 file name ending in .h5, got {out}")
+    if figures is not None:
+        check_figure_folder(figures, "--figures")
+    check_output_folder(path, "--out")
+    meta = dict(meta, fmus=fmu_record(study, engine, settings.fmu_dir))
+    with output_lock(path, "--out"):
+        return _run_locked(study, method, points, probabilities, meta, engine=engine,
+                           workers=workers, scheduler=scheduler, out=out, figures=figures,
+                           settings=settings, overwrite=overwrite, progress=progress)
+
+
+def check_figure_folder(folder, setting: str) -> Path:
+    """Refuse, before any computation, a figure folder that is a file or cannot be made."""
+    from .filelock import check_output_folder
+
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise StudyError(setting, f"{folder} is an existing file, not a folder for figures")
+    check_output_folder(folder / "figure.png", setting)
+    return folder
+
+
+def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np.ndarray,
+                meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
+                settings: StochasticSettings | None, overwrite: bool, progress: bool
+                ) -> StochasticOutcome:
+    settings = settings or StochasticSettings()
+    study, engine, names = _prepare(study, engine, settings)
+    path = Path(out)
     n = points.shape[0]
     if path.exists() and not overwrite:
         _check_existing(path, study, meta, points)
     grid = time_grid(study)
     catalogue = channel_catalogue(study.train.n_cars, study.bridge.n_spans)
-    writer = ResultWriter(path, study_toml=study.toml_text, engine=engine,
+    writer = ResultWriter(path, study_toml=study.stored_toml_text, engine=engine,
                           coupling=study.coupling.name if engine == "cosim" else "monolithic",
                           time=grid.times, front_position=grid.front_positions,
                           channels={c: (catalogue[c].unit, catalogue[c].description)
@@ -379,11 +430,12 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
         if not report.ok:
             raise SampleFailureError(report.failures)
         t1 = time.perf_counter()
-        _write_statistics(writer, method, names, grid.times, grid.front_positions,
-                          probabilities, settings,
-                          workers=int(workers) if scheduler is None else 1)
+        computed = _write_statistics(writer, method, names, grid.times, grid.front_positions,
+                                     probabilities, settings,
+                                     workers=int(workers) if scheduler is None else 1)
         outcome.statistics_wall_time = time.perf_counter() - t1
-        writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
+        if computed:
+            writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
     finally:
         writer.close()
     if figures is not None:
@@ -487,24 +539,58 @@ def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
     return out, res
 
 
+def statistics_key(method: str, settings: StochasticSettings) -> str:
+    """The settings that statistics depend on, as JSON (root ``statistics_settings``)."""
+    import json
+
+    return json.dumps({"method": method, "n_grid": int(settings.n_grid),
+                       "margin": float(settings.margin), "limiter": settings.limiter,
+                       "pdf_every": int(settings.pdf_every), "center": bool(settings.center),
+                       "densities": None if settings.densities is None
+                       else list(settings.densities)}, sort_keys=True)
+
+
 def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
                       times: np.ndarray, front: np.ndarray, probabilities: np.ndarray,
-                      settings: StochasticSettings, workers: int = 1) -> None:
-    """Statistics of every channel, one channel per worker process when ``workers > 1``."""
+                      settings: StochasticSettings, workers: int = 1) -> int:
+    """Statistics of the channels not yet final, one per worker process when ``workers > 1``.
+
+    Each channel's statistics are swapped in at once and marked final
+    (:meth:`ResultWriter.swap_statistics`); channels already final for these settings are
+    skipped, so a rerun after an interruption computes only the others. Returns the number of
+    channels computed.
+    """
+    key = statistics_key(method, settings)
+    if writer.attr("statistics_settings") != key:
+        writer.set_attrs(statistics_settings=key, statistics_complete=False)
+        writer.flush()
+    names = [n for n in names
+             if writer.attr("statistics_complete", path=f"channels/{n}") != key]
+    if not names:
+        writer.set_attrs(statistics_complete=True)
+        return 0
+
     def store(name: str, stats: dict, attrs: dict) -> None:
         if "gpdee_seconds" in attrs:
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
                         attrs["gpdee_seconds"], attrs["gpdee_max_substeps"])
-        writer.write_statistics(name, **stats)
-        writer.set_attrs(f"channels/{name}/extreme",
-                         **{key: attrs[key] for key in ("mean", "std", "absorbed")})
-        writer.set_attrs(f"channels/{name}/extreme/limits",
-                         labels=";".join(label for label, _ in channel_limits(name)))
+        node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed")},
+                      "extreme/limits": {"labels": ";".join(
+                          label for label, _ in channel_limits(name))}}
         if "gpdee_seconds" in attrs:
-            writer.set_attrs(f"channels/{name}/pdf", gpdee_seconds=attrs["gpdee_seconds"])
-        writer.flush()
+            node_attrs["pdf"] = {"gpdee_seconds": attrs["gpdee_seconds"]}
+        writer.swap_statistics(name, stats, node_attrs, key)
 
-    args = (times, front, probabilities, method, settings)
+    _statistics_of(writer, names, store, (times, front, probabilities, method, settings),
+                   workers)
+    writer.set_attrs(statistics_complete=True)
+    writer.flush()
+    return len(names)
+
+
+def _statistics_of(writer: ResultWriter, names: Sequence[str], store, args: tuple,
+                   workers: int) -> None:
+    """Compute the statistics of ``names`` and hand each to ``store`` as it is ready."""
     n_proc = min(int(workers), len(names))
     if n_proc <= 1:
         for name in names:
@@ -514,7 +600,10 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
     import concurrent.futures as cf
     import multiprocessing
 
-    with cf.ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn")) as ex:
+    from pdem.study import worker_guard
+
+    with cf.ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn"),
+                                initializer=worker_guard, initargs=(os.getpid(),)) as ex:
         futures = {ex.submit(_channel_statistics, name,
                              writer.read(f"channels/{name}/samples"), *args): name
                    for name in names}
@@ -569,9 +658,12 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_na
     """
     if isinstance(n_points, bool) or int(n_points) != n_points or n_points < 2:
         raise StudyError("--points", f"must be an integer >= 2, got {n_points!r}")
+    if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
+        raise StudyError("--seed", f"must be a non-negative integer, got {seed!r}")
     model = irregularity_model(study)
     if model is None:
         raise StudyError("track.irregularity", "is 'none': PDEM needs a random irregularity")
+    _check_size(study, engine, settings, int(n_points), model.n_dim, "--points", out)
     try:
         points, prob = point_set(point_set_name, int(n_points), model.n_dim, rng=seed)
     except ValueError as exc:
@@ -605,6 +697,7 @@ def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int =
     model = irregularity_model(study)
     if model is None:
         raise StudyError("track.irregularity", "is 'none': MCS needs a random irregularity")
+    _check_size(study, engine, settings, int(n_samples), model.n_dim, "--samples", out)
     points, prob = mc_points(int(n_samples), model.n_dim, rng=int(seed))
     meta = {"method": "mcs", "point_set": "mc", "n_samples": int(n_samples),
             "point_seed": int(seed)}

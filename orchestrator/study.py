@@ -250,6 +250,18 @@ class Study:
     def toml_text(self) -> str:
         return dump_toml(self.data)
 
+    @property
+    def stored_toml_text(self) -> str:
+        """The study as result files store it: ``engine.fmu_dir`` emptied.
+
+        FMUs are code. A study read back from a result file (``--config`` of an exported study,
+        or a resume) must not run whatever a stored path holds by then; the FMUs that ran are
+        recorded by path and sha256 in the file's ``fmus`` attribute instead.
+        """
+        data = copy.deepcopy(dict(self.data))
+        data["engine"] = dict(data["engine"], fmu_dir="")
+        return dump_toml(data)
+
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Study":
         """A new validated study with dotted-key overrides applied (``{"train.speed_kmh": 300}``)."""
         return study_from_dict(_apply_overrides(copy.deepcopy(dict(self.data)), overrides),
@@ -286,9 +298,12 @@ def load_study(path: str | Path | None = None,
     if path is not None:
         p = Path(path)
         try:
-            text = p.read_text()
+            text = p.read_text(encoding="utf-8")
         except OSError as exc:
             raise StudyError("--config", f"cannot be read: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise StudyError("--config", f"{p} is not a TOML study file (not UTF-8 text: byte "
+                                         f"{exc.start} is {exc.object[exc.start]:#04x})") from None
         try:
             user = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

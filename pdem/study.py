@@ -47,10 +47,16 @@ import concurrent.futures as cf
 import hashlib
 import logging
 import multiprocessing
+import multiprocessing.util
+import os
 import pickle
+import shutil
+import signal
+import tempfile
 import threading
 import time
 import traceback
+from pathlib import Path
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -67,6 +73,7 @@ __all__ = [
     "DriverReport",
     "run_samples",
     "weighted_moments",
+    "worker_guard",
 ]
 
 Outputs = dict[str, NDArray[np.float64]]
@@ -207,6 +214,15 @@ def _as_outputs(raw: Mapping[str, ArrayLike], index: int) -> Outputs:
     return {str(k): np.asarray(v, dtype=float) for k, v in raw.items()}
 
 
+#: Set by the SIGINT handler of :func:`run_samples` while it runs in the main thread.
+_INTERRUPTED = threading.Event()
+
+
+def _on_sigint(signum, frame) -> None:
+    _INTERRUPTED.set()
+    raise KeyboardInterrupt
+
+
 class _ModelHolder:
     """Builds the model lazily from the factory and rebuilds it after a failure."""
 
@@ -236,6 +252,8 @@ def _evaluate_one(holder: _ModelHolder, index: int, point: NDArray, retries: int
         try:
             return ("ok", index, _as_outputs(holder.get()(point), index))
         except Exception as exc:  # noqa: BLE001 — any model error is a sample failure
+            if _INTERRUPTED.is_set():  # Ctrl-C inside the model (an FMU turns it into Fatal)
+                raise KeyboardInterrupt from None
             last = (_error_text(exc), traceback.format_exc())
             logger.warning("sample %d failed (attempt %d of %d): %s", index, attempt,
                            retries + 1, last[0])
@@ -259,6 +277,8 @@ def _evaluate_task(holder: _ModelHolder, indices: Sequence[int], points: NDArray
                 return [("ok", int(i), {k: v[j] for k, v in out.items()})
                         for j, i in enumerate(indices)]
             except Exception as exc:  # noqa: BLE001 — isolate the bad sample(s) below
+                if _INTERRUPTED.is_set():
+                    raise KeyboardInterrupt from None
                 logger.warning("batch of samples %d..%d failed (%s); running them one by one",
                                indices[0], indices[-1], _error_text(exc))
                 holder.discard()
@@ -268,10 +288,86 @@ def _evaluate_task(holder: _ModelHolder, indices: Sequence[int], points: NDArray
 # --- local process pool: one model per worker process, built by the initializer -------------
 
 _WORKER_HOLDER: _ModelHolder | None = None
+_WORKER_TMP: str | None = None
+#: Seconds between two checks of a worker that its parent is alive.
+WATCHDOG_PERIOD = 0.5
 
 
-def _pool_init(factory: Callable[[], Any]) -> None:
+def _remove_worker_tmp() -> None:
+    if _WORKER_TMP is not None:
+        shutil.rmtree(_WORKER_TMP, ignore_errors=True)
+
+
+def _worker_exit() -> None:
+    """Normal end of a worker: close its model, remove its temporary folder."""
+    if _WORKER_HOLDER is not None:
+        _WORKER_HOLDER.discard()
+    _remove_worker_tmp()
+
+
+def _die(code: int) -> None:
+    """Leave now: remove the temporary folder, skip every other finaliser (the FMU libraries')."""
+    _remove_worker_tmp()
+    os._exit(code)
+
+
+def _sweep_stale_worker_dirs(root: str) -> None:
+    """Remove the temporary folders of workers that died without cleaning up (SIGKILL)."""
+    for path in Path(root).glob("tb_worker_*"):
+        try:
+            pid = int(path.name.split("_")[2])
+            os.kill(pid, 0)
+        except (IndexError, ValueError):
+            continue
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except PermissionError:  # alive, another user's
+            continue
+
+
+def worker_guard(parent_pid: int) -> None:
+    """Make this worker process leave no trace and never outlive its parent.
+
+    Called first in every worker process (a pool initializer):
+
+    * SIGINT is ignored: Ctrl-C in a terminal reaches the whole process group, and the parent
+      alone decides what an interrupt stops (otherwise a worker's model is interrupted in the
+      middle of a sample and reports it failed);
+    * SIGTERM (what the parent sends to stop a worker) leaves at once, after removing the
+      worker's temporary folder;
+    * a watchdog thread checks every :data:`WATCHDOG_PERIOD` seconds that ``parent_pid`` is
+      still the parent, and leaves the same way when it is not (the parent was killed);
+    * the worker's temporary files (e.g. extracted FMUs) go to a private folder
+      ``tb_worker_<pid>_*`` in the system temporary folder, removed when the worker ends;
+      folders of workers that were killed outright are removed by the next worker.
+
+    Parameters
+    ----------
+    parent_pid : int
+        Process id of the parent that started the pool.
+    """
+    global _WORKER_TMP
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda signum, frame: _die(128 + signum))
+    root = tempfile.gettempdir()
+    _sweep_stale_worker_dirs(root)
+    _WORKER_TMP = tempfile.mkdtemp(prefix=f"tb_worker_{os.getpid()}_", dir=root)
+    tempfile.tempdir = _WORKER_TMP
+    multiprocessing.util.Finalize(None, _worker_exit, exitpriority=100)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(WATCHDOG_PERIOD)
+        logger.warning("worker %d: parent %d is gone; leaving", os.getpid(), parent_pid)
+        _die(1)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _pool_init(factory: Callable[[], Any], parent_pid: int | None = None) -> None:
     global _WORKER_HOLDER
+    if parent_pid is not None:
+        worker_guard(parent_pid)
     _WORKER_HOLDER = _ModelHolder(factory)
     _WORKER_HOLDER.get()
 
@@ -388,6 +484,10 @@ def run_samples(
     report = DriverReport()
     t0 = time.perf_counter()
     bar = _Progress(n_total, n_total - len(todo), cfg)
+    _INTERRUPTED.clear()
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, _on_sigint)
     try:
         if not todo:
             pass
@@ -406,6 +506,8 @@ def run_samples(
             finally:
                 holder.discard()
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
         bar.close()
         report.wall_time = time.perf_counter() - t0
     if report.failures:
@@ -414,13 +516,32 @@ def run_samples(
     return report
 
 
+def _stop_pool(executor: cf.ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what is queued and terminate the workers (SIGTERM)."""
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(5)
+
+
 def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
+    """The local pool. A worker that dies (SIGKILL, a crash in native code) breaks the pool:
+    a new pool takes over, the samples that were in flight are tried again one at a time, and a
+    sample in flight at ``retries + 1`` deaths is reported failed by its index."""
     ctx = multiprocessing.get_context(cfg.mp_context)
     window = cfg.max_in_flight or max(2, 2 * cfg.workers)
-    executor = cf.ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx,
-                                      initializer=_pool_init, initargs=(factory,))
+
+    def new_pool() -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx,
+                                      initializer=_pool_init, initargs=(factory, os.getpid()))
+
+    executor = new_pool()
     queue = list(reversed(tasks))
     running: dict[cf.Future, list[int]] = {}
+    deaths: dict[int, int] = {}
     try:
         while queue or running:
             while queue and len(running) < window:
@@ -428,17 +549,35 @@ def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
                 running[executor.submit(_pool_task, task, pts[task], cfg.retries,
                                         batched)] = task
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            broken = False
             for fut in done:
                 task = running.pop(fut)
                 try:
                     results = fut.result()
-                except cf.process.BrokenProcessPool as exc:
-                    raise RuntimeError(
-                        f"a worker process died while computing samples {task} (a crash in "
-                        f"native code or an initializer failure): {exc}") from exc
+                except cf.process.BrokenProcessPool:
+                    broken = True
+                    running[fut] = task  # handled with the other lost tasks below
+                    continue
                 _deliver(results, sink, report, bar)
+            if broken:
+                for fut, task in list(running.items()):
+                    if fut.done() and not fut.cancelled() and fut.exception() is None:
+                        _deliver(fut.result(), sink, report, bar)
+                        del running[fut]
+                lost = sorted(i for task in running.values() for i in task)
+                running.clear()
+                _stop_pool(executor)
+                logger.warning("a worker process died; samples %s were in flight", lost)
+                for i in lost:
+                    deaths[i] = deaths.get(i, 0) + 1
+                    if deaths[i] > cfg.retries:
+                        _deliver([("failed", i, "its worker process died (killed, or a crash "
+                                   "in native code)", deaths[i], "")], sink, report, bar)
+                    else:
+                        queue.append([i])
+                executor = new_pool()
     except BaseException:
-        executor.shutdown(wait=False, cancel_futures=True)
+        _stop_pool(executor)
         raise
     executor.shutdown(wait=True)
 
