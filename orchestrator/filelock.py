@@ -19,6 +19,7 @@ import contextlib
 import fcntl
 import logging
 import os
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -57,6 +58,12 @@ def check_output_folder(path: str | Path, setting: str) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise StudyError(setting, f"{path}: cannot create the folder {path.parent} "
+                                  f"({exc.strerror or exc})") from None
+    try:  # permissions alone do not tell (root, read-only mounts, /proc)
+        with tempfile.TemporaryFile(dir=path.parent):
+            pass
+    except OSError as exc:
+        raise StudyError(setting, f"{path}: cannot write in {path.parent} "
                                   f"({exc.strerror or exc})") from None
     return path
 

@@ -341,14 +341,14 @@ def _walk_datasets(group, path: Path, setting: str) -> None:
     for key in group:
         try:
             node = group[key]
-            if isinstance(node, h5py.Group):
-                _walk_datasets(node, path, setting)
-            else:
+            if not isinstance(node, h5py.Group):
                 node[()]
         except (OSError, KeyError, RuntimeError, ValueError) as exc:
             raise ResultFileError(f"{setting} {path} is damaged: {group.name.rstrip('/')}/{key} "
                                   f"cannot be read ({exc}); recompute it (rerun the command "
                                   "that wrote it with --overwrite)") from None
+        if isinstance(node, h5py.Group):
+            _walk_datasets(node, path, setting)
 
 
 def check_result_file(path: str | Path, setting: str = "FILE", *,

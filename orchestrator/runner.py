@@ -88,10 +88,10 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
     """
     from .budget import check_budget, estimate, step_setting
     from .engines import fmu_record
-    from .filelock import output_lock
+    from .filelock import check_output_folder, output_lock
     from .stochastic import check_figure_folder
 
-    path = Path(out)
+    path = check_output_folder(out, "--out")
     if plot_dir is not None:
         check_figure_folder(plot_dir, "--plot")
     check_budget(estimate(study), steps=step_setting(study), out=path)

@@ -338,7 +338,9 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
                 n_samples: int, n_dim: int, setting: str, out) -> None:
     """Refuse, before the points are drawn, a study that cannot fit (:mod:`.budget`)."""
     from .budget import check_budget, estimate, step_setting
+    from .filelock import check_output_folder
 
+    check_output_folder(out, "--out")
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     batch = settings.batch_size or (min(50, n_samples) if engine == "monolithic" else 1)

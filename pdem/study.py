@@ -528,9 +528,10 @@ def _stop_pool(executor: cf.ProcessPoolExecutor) -> None:
 
 
 def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
-    """The local pool. A worker that dies (SIGKILL, a crash in native code) breaks the pool:
-    a new pool takes over, the samples that were in flight are tried again one at a time, and a
-    sample in flight at ``retries + 1`` deaths is reported failed by its index."""
+    """The local pool. A worker that dies (SIGKILL, a crash in native code) breaks the pool: a
+    new pool takes over and the samples that were in flight are run again, each alone, so that
+    the one that kills its worker is known; a sample that kills ``retries + 1`` workers while
+    running alone is reported failed by its index."""
     ctx = multiprocessing.get_context(cfg.mp_context)
     window = cfg.max_in_flight or max(2, 2 * cfg.workers)
 
@@ -540,42 +541,51 @@ def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
 
     executor = new_pool()
     queue = list(reversed(tasks))
+    isolate: list[int] = []  # samples in flight when a worker died, to be run one at a time
     running: dict[cf.Future, list[int]] = {}
     deaths: dict[int, int] = {}
     try:
-        while queue or running:
-            while queue and len(running) < window:
+        while queue or running or isolate:
+            if isolate and not running:
+                task = [isolate.pop()]
+                running[executor.submit(_pool_task, task, pts[task], cfg.retries,
+                                        batched)] = task
+            while queue and not isolate and len(running) < window:
                 task = queue.pop()
                 running[executor.submit(_pool_task, task, pts[task], cfg.retries,
                                         batched)] = task
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             broken = False
             for fut in done:
-                task = running.pop(fut)
                 try:
                     results = fut.result()
                 except cf.process.BrokenProcessPool:
                     broken = True
-                    running[fut] = task  # handled with the other lost tasks below
                     continue
                 _deliver(results, sink, report, bar)
-            if broken:
-                for fut, task in list(running.items()):
-                    if fut.done() and not fut.cancelled() and fut.exception() is None:
-                        _deliver(fut.result(), sink, report, bar)
-                        del running[fut]
-                lost = sorted(i for task in running.values() for i in task)
-                running.clear()
-                _stop_pool(executor)
-                logger.warning("a worker process died; samples %s were in flight", lost)
-                for i in lost:
+                del running[fut]
+            if not broken:
+                continue
+            for fut, task in list(running.items()):
+                if fut.done() and not fut.cancelled() and fut.exception() is None:
+                    _deliver(fut.result(), sink, report, bar)
+                    del running[fut]
+            lost = sorted(i for task in running.values() for i in task)
+            alone = len(lost) == 1
+            running.clear()
+            _stop_pool(executor)
+            logger.warning("a worker process died; samples %s were in flight", lost)
+            for i in lost:
+                if alone:
                     deaths[i] = deaths.get(i, 0) + 1
-                    if deaths[i] > cfg.retries:
-                        _deliver([("failed", i, "its worker process died (killed, or a crash "
-                                   "in native code)", deaths[i], "")], sink, report, bar)
-                    else:
-                        queue.append([i])
-                executor = new_pool()
+                if deaths.get(i, 0) > cfg.retries:
+                    _deliver([("failed", i, "its worker process died (killed, or a crash in "
+                               "native code)", deaths[i], "")], sink, report, bar)
+                else:
+                    isolate.append(i)
+            multiprocessing.active_children()  # reap the dead, so their folders go
+            _sweep_stale_worker_dirs(tempfile.gettempdir())
+            executor = new_pool()
     except BaseException:
         _stop_pool(executor)
         raise
