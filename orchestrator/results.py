@@ -15,6 +15,7 @@ when written.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import time as _time
@@ -287,8 +288,14 @@ class ResultWriter:
             node = channel[rel] if rel else channel
             for attr, value in values.items():
                 node.attrs[attr] = value
+        channel.attrs["sha256"] = channel_digest(channel)
         channel.attrs["statistics_complete"] = key
         f.flush()
+
+    def seal(self, name: str) -> None:
+        """Record the checksum of channel ``name`` (attribute ``sha256``, :func:`channel_digest`)."""
+        channel = self._file[f"channels/{name}"]
+        channel.attrs["sha256"] = channel_digest(channel)
 
     # -- closing ------------------------------------------------------------------------------
 
@@ -312,6 +319,26 @@ def _create_checked(parent, key: str, data: np.ndarray):
     if data.ndim == 0 or data.size == 0:
         return parent.create_dataset(key, data=data)
     return parent.create_dataset(key, data=data, fletcher32=True)
+
+
+def channel_digest(group) -> str:
+    """sha256 over every dataset of a channel group (names and bytes, in sorted order).
+
+    Written as the group's ``sha256`` attribute when the channel is final, and checked by
+    :func:`check_result_file`: a damaged block of data (even one whose per-chunk Fletcher-32
+    checksum was zeroed with it) is found before the file is used.
+    """
+    import h5py
+
+    digest = hashlib.sha256()
+    names: list[str] = []
+    group.visit(names.append)
+    for name in sorted(names):
+        node = group[name]
+        if isinstance(node, h5py.Dataset):
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(node[()]).tobytes())
+    return digest.hexdigest()
 
 
 def missing_statistics(f) -> list[str]:
@@ -397,6 +424,13 @@ def check_result_file(path: str | Path, setting: str = "FILE", *,
                                   f"{', '.join(lacks)})")
         if deep:
             _walk_datasets(f, path, setting)
+            for name in f["channels"]:
+                stored = f[f"channels/{name}"].attrs.get("sha256")
+                if stored is not None and stored != channel_digest(f[f"channels/{name}"]):
+                    raise ResultFileError(
+                        f"{setting} {path} is damaged: channels/{name} does not match the "
+                        "checksum written with it; recompute it (rerun the command that wrote "
+                        "it with --overwrite)")
         attrs = dict(f.attrs)
         if statistics and "method" in f.attrs:
             missing = missing_statistics(f)
@@ -429,6 +463,8 @@ def write_run(path: str | Path, result, study_toml: str,
                           n_samples=1, resume=False, attrs=extra)
     try:
         writer.write_sample(0, result.channels)
+        for name in writer.channels:
+            writer.seal(name)
         writer._t_open = _time.perf_counter() - result.wall_time
     finally:
         writer.close()
