@@ -28,8 +28,13 @@ goes on with the others. The :class:`DriverReport` lists the failures;
 :meth:`DriverReport.raise_for_failures` raises :class:`SampleFailureError` naming them. A failing
 batch is re-run sample by sample, so one bad sample never costs its batch-mates.
 
-Interruption (Ctrl-C): :exc:`KeyboardInterrupt` propagates after pending work is cancelled;
-everything already handed to the sink stays.
+Interruption (Ctrl-C): :exc:`KeyboardInterrupt` propagates after pending work is cancelled and
+the pool's workers are terminated; everything already handed to the sink stays. An interrupt that
+a model turns into an error of its own (an FMU reports ``fmi2Fatal``) is still an interrupt, never
+a failed sample. Workers ignore SIGINT, leave within :data:`WATCHDOG_PERIOD` seconds of their
+parent's death and remove their temporary folder (:func:`worker_guard`). A worker that dies breaks
+the pool: a new pool takes over and the samples that were in flight are rerun one at a time; one
+that kills ``retries + 1`` workers on its own is a :class:`SampleFailure`.
 
 Example
 -------
