@@ -602,13 +602,14 @@ def _statistics_of(writer: ResultWriter, names: Sequence[str], store, args: tupl
     import concurrent.futures as cf
     import multiprocessing
 
-    from pdem.study import worker_guard
+    from pdem.study import sigint_deferred, worker_guard
 
     with cf.ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn"),
                                 initializer=worker_guard, initargs=(os.getpid(),)) as ex:
-        futures = {ex.submit(_channel_statistics, name,
-                             writer.read(f"channels/{name}/samples"), *args): name
-                   for name in names}
+        with sigint_deferred():
+            futures = {ex.submit(_channel_statistics, name,
+                                 writer.read(f"channels/{name}/samples"), *args): name
+                       for name in names}
         for fut in cf.as_completed(futures):
             store(futures[fut], *fut.result())
 

@@ -49,6 +49,7 @@ Example
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import hashlib
 import logging
 import multiprocessing
@@ -79,6 +80,7 @@ __all__ = [
     "run_samples",
     "weighted_moments",
     "worker_guard",
+    "sigint_deferred",
 ]
 
 Outputs = dict[str, NDArray[np.float64]]
@@ -330,6 +332,24 @@ def _sweep_stale_worker_dirs(root: str) -> None:
             continue
 
 
+@contextlib.contextmanager
+def sigint_deferred():
+    """Hold SIGINT back (blocked, not lost) while worker processes are started.
+
+    A worker inherits the signal mask it was started with, so a Ctrl-C in the terminal cannot
+    reach a worker still importing its modules (before :func:`worker_guard` ignores SIGINT) and
+    print its traceback; the parent receives the interrupt as soon as the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def worker_guard(parent_pid: int) -> None:
     """Make this worker process leave no trace and never outlive its parent.
 
@@ -551,14 +571,15 @@ def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
     deaths: dict[int, int] = {}
     try:
         while queue or running or isolate:
-            if isolate and not running:
-                task = [isolate.pop()]
-                running[executor.submit(_pool_task, task, pts[task], cfg.retries,
-                                        batched)] = task
-            while queue and not isolate and len(running) < window:
-                task = queue.pop()
-                running[executor.submit(_pool_task, task, pts[task], cfg.retries,
-                                        batched)] = task
+            with sigint_deferred():  # submit() starts the worker processes
+                if isolate and not running:
+                    task = [isolate.pop()]
+                    running[executor.submit(_pool_task, task, pts[task], cfg.retries,
+                                            batched)] = task
+                while queue and not isolate and len(running) < window:
+                    task = queue.pop()
+                    running[executor.submit(_pool_task, task, pts[task], cfg.retries,
+                                            batched)] = task
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             broken = False
             for fut in done:

@@ -21,6 +21,7 @@ import pytest
 
 from orchestrator import stochastic
 from orchestrator.cli import main
+from orchestrator.results import channel_digest
 
 TINY = """
 [train]
@@ -243,6 +244,8 @@ def test_compare_self_and_known_perturbation(pdem_file, study_file, tmp_path, ca
         for name in f["channels"]:
             f[f"channels/{name}/mean"][...] *= 1 + e
             f[f"channels/{name}/std"][...] += c
+            # an edited file is damaged unless its checksum is renewed (results.channel_digest)
+            f[f"channels/{name}"].attrs["sha256"] = channel_digest(f[f"channels/{name}"])
         f.attrs["wall_time"] = 4.0 * f.attrs["wall_time"]
         smax = {n: f[f"channels/{n}/std"][()].max() - c for n in f["channels"]}
     report = tmp_path / "pert.json"
