@@ -63,7 +63,7 @@ def _run_stochastic(args, method: str) -> int:
         else:
             outcome = run_mcs(study, n_samples=args.samples, seed=args.seed, **common)
     except ResultFileError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(f"--out: {exc}") from None
     except SampleFailureError as exc:
         print(f"trainbridge {method}: {exc}", flush=True)
         print(f"the other samples are in {args.out}; rerun the same command to retry the "

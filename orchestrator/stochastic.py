@@ -293,6 +293,10 @@ def _check_existing(path: Path, study: Study, meta: Mapping[str, object],
         raise ResultFileError(f"cannot resume {path}: not a readable HDF5 file ({exc}); use "
                               "--overwrite or another --out") from None
     with f:
+        if "study" not in f.attrs or "channels" not in f or "done" not in f:
+            raise ResultFileError(f"cannot resume {path}: not a trainbridge result file (it "
+                                  "lacks the study, channels or done markers); use --overwrite "
+                                  "to replace it, or another --out")
         problems = []
         text = f.attrs.get("study")
         if text is not None and text != study.stored_toml_text:

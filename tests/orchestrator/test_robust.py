@@ -152,6 +152,14 @@ def _case(name, tmp, study_file, pdem_file, mcs_file):
         argv = ["compare", str(p), str(mcs_file)] if name.startswith("compare") \
             else ["plot", str(p), "--out", str(tmp / "figs")]
         return argv, [str(p), "damaged", "channels/car1.body.az"]
+    if name in ("resume-truncated", "resume-foreign-hdf5"):
+        p = tmp / "partial.h5"
+        if name == "resume-truncated":
+            p.write_bytes(pdem_file.read_bytes()[:3000])
+        else:
+            with h5py.File(p, "w") as f:
+                f["x"] = [1, 2, 3]
+        return pdem_args(study_file, p), ["--out", f"cannot resume {p}", "--overwrite"]
     if name == "compare-missing":
         return ["compare", str(tmp / "none.h5"), str(mcs_file)], [str(tmp / "none.h5"),
                                                                   "does not exist"]
@@ -227,7 +235,8 @@ def _case(name, tmp, study_file, pdem_file, mcs_file):
 
 BAD_INPUTS = [
     "config-binary", "compare-truncated", "plot-truncated", "compare-not-hdf5",
-    "compare-foreign-hdf5", "compare-zeroed-block", "plot-zeroed-block", "compare-missing",
+    "compare-foreign-hdf5", "compare-zeroed-block", "plot-zeroed-block", "resume-truncated",
+    "resume-foreign-hdf5", "compare-missing",
     "compare-a-single-run", "build-contacts-0", "fmu-dir-missing", "fmu-dir-truncated",
     "out-unwritable", "out-under-a-file", "figures-an-existing-file",
     "plot-out-an-existing-file", "run-plot-an-existing-file", "points-1e9", "samples-1e9",
