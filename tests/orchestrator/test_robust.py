@@ -265,11 +265,15 @@ def test_a_corrupt_cached_fmu_is_rebuilt(tmp_path, monkeypatch):
 
     def fake_build(out, n_contacts):
         built.append(n_contacts)
-        for name in ("Vehicle", "Bridge"):
-            with zipfile.ZipFile(Path(out) / f"{name}.fmu", "w") as z:
-                z.writestr("modelDescription.xml", f'<fmiModelDescription guid="{name}"/>')
+        paths = tuple(Path(out) / f"{name}.fmu" for name in ("Vehicle", "Bridge"))
+        for p in paths:
+            with zipfile.ZipFile(p, "w") as z:
+                z.writestr("modelDescription.xml", f'<fmiModelDescription guid="{p.stem}"/>')
+        return paths
 
     monkeypatch.setattr("fmus.build.build_all", fake_build)
+    # only the pythonfmu pair is faked; the cache builds no native vehicle in this test
+    monkeypatch.setattr("fmus.native.compiler_available", lambda: "disabled by the test")
     vehicle, bridge = engines.locate_fmus()
     assert built == [32]
     vehicle.write_bytes(vehicle.read_bytes()[:50])  # truncated in the cache
