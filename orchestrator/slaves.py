@@ -88,6 +88,7 @@ class FmuArchive:
         self.value_references = {v.name: v.valueReference
                                  for v in self.model_description.modelVariables}
         self.causality = {v.name: v.causality for v in self.model_description.modelVariables}
+        self.types = {v.name: v.type for v in self.model_description.modelVariables}
         self.model_identifier = self.model_description.coSimulation.modelIdentifier
         self.can_get_set_state = bool(self.model_description.coSimulation.canGetAndSetFMUstate)
 
@@ -167,6 +168,7 @@ class Slave:
                               instanceName=name)
         functions = self._fmu._functions
         self._set_real = functions["fmi2SetReal"]
+        self._set_integer = functions["fmi2SetInteger"]
         self._get_real = functions["fmi2GetReal"]
         self._do_step = functions["fmi2DoStep"]
         self._fmu.instantiate()
@@ -205,15 +207,19 @@ class Slave:
         Parameters
         ----------
         parameters : mapping of str to float
-            Real parameters by FMI name (set in the *instantiated* state, as FMI 2.0 §4.2.4).
+            Parameters by FMI name (set in the *instantiated* state, as FMI 2.0 §4.2.4); those
+            the FMU declares Integer go through ``fmi2SetInteger`` (their values must be whole).
         start_time : float
             ``t0`` [s].
         inputs : sequence of Port
             Ports whose current values are set during initialisation mode.
         """
         self.time = float(start_time)
-        if parameters:
-            names = list(parameters)
+        integers = [n for n in parameters if self.archive.types.get(n) == "Integer"]
+        if integers:
+            self.set_integers({n: parameters[n] for n in integers})
+        names = [n for n in parameters if n not in integers]
+        if names:
             port = Port(self, names, np.array([float(parameters[n]) for n in names]))
             self.set(port)
         self._guard("fmi2SetupExperiment", self._fmu.setupExperiment, None, self.time)
@@ -252,6 +258,20 @@ class Slave:
     def set(self, port: Port) -> None:
         """Write ``port.values`` to the FMU (one ``fmi2SetReal``)."""
         self._check(self._set_real(self.component, port.vrs, port.n, port._ptr), "fmi2SetReal")
+
+    def set_integers(self, values: Mapping[str, float]) -> None:
+        """Set Integer variables by name (one ``fmi2SetInteger``); each value must be whole."""
+        names = list(values)
+        ints = []
+        for name in names:
+            value = float(values[name])
+            if not value.is_integer():
+                raise FmiError(self.name, self.time, "fmi2SetInteger",
+                               f"value {value} is not a whole number", variable=name)
+            ints.append(int(value))
+        vrs = (ctypes.c_uint * len(names))(*[self.archive.vr(n) for n in names])
+        buffer = (ctypes.c_int * len(names))(*ints)
+        self._check(self._set_integer(self.component, vrs, len(names), buffer), "fmi2SetInteger")
 
     def get(self, port: Port) -> None:
         """Read the FMU's values into ``port.values`` (one ``fmi2GetReal``)."""

@@ -3,6 +3,12 @@
 A thin layer: parameters, inputs and outputs live in one :class:`RealTable`; ``do_step`` hands the
 contact inputs to :class:`BridgeKernel` and copies its outputs back. Variable names are the public
 contract of ``shared/spec/interfaces.md``; ``fmus/bridge/README.md`` lists them with units.
+
+``n_spans``, ``n_elements`` and ``n_modes`` are Integer parameters; every other variable is Real.
+The bridge starts at rest, so every output is exactly 0 at t = 0 (``initial="exact"``). The
+contact outputs depend directly on the contact positions (feedthrough, declared in the
+ModelStructure); the monitors depend on no input directly. Errors raise :class:`FmiInputError`
+naming the variable (``fmi2Error`` through the FMU's binary guard).
 """
 
 from __future__ import annotations
@@ -10,19 +16,27 @@ from __future__ import annotations
 import importlib
 import logging
 
-import numpy as np
+try:
+    import numpy as np
+except ModuleNotFoundError as exc:  # a host whose Python lacks NumPy: say what is missing
+    raise ModuleNotFoundError(
+        "Bridge.fmu needs NumPy in the Python interpreter that hosts it (pip install numpy, or put "
+        "a site-packages directory with NumPy on PYTHONPATH)", name="numpy") from exc
 from pythonfmu import Fmi2Slave
+from pythonfmu.default_experiment import DefaultExperiment
 
 try:  # inside the FMU: the bundled private copy (a name no other FMU or host uses)
     from tb_bridge_lib.bridge import kernel
-    from tb_bridge_lib.slave_support import FmiInputError, RealTable, Variable
+    from tb_bridge_lib.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess,
+                                             Variable, guard_entries)
 
     _PACKAGE = "tb_bridge_lib.bridge"
 except ModuleNotFoundError as exc:  # in-process, from the source tree
     if not (exc.name or "").startswith("tb_bridge_lib"):
         raise
     from fmus.bridge import kernel
-    from fmus.slave_support import FmiInputError, RealTable, Variable
+    from fmus.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess, Variable,
+                                    guard_entries)
 
     _PACKAGE = "fmus.bridge"
 
@@ -84,11 +98,16 @@ _MONITOR_TEXT = {
 }
 
 
+#: Parameters that count something: FMI Integer variables.
+INTEGER_PARAMETERS = ("n_spans", "n_elements", "n_modes")
+
+
 def _variables():
-    """Every Real variable of the FMU, in value-reference order."""
+    """Every variable of the FMU, in value-reference order."""
     defaults = kernel.BridgeParams()
     out = [
-        Variable(name, "parameter", float(getattr(defaults, name)), text)
+        Variable(name, "parameter", float(getattr(defaults, name)), text,
+                 type="Integer" if name in INTEGER_PARAMETERS else "Real")
         for name, text in _PARAMETER_TEXT.items()
     ]
     for quantity, (text, start) in _INPUT_TEXT.items():
@@ -106,7 +125,8 @@ def _variables():
     return out
 
 
-class Bridge(Fmi2Slave):
+@guard_entries
+class Bridge(TableAccess, Fmi2Slave):
     """Multi-span 3D beam bridge with ``N_CONTACTS`` moving contacts (FMI 2.0 co-simulation).
 
     Parameters
@@ -126,6 +146,10 @@ class Bridge(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # 1 ms, the step of every study: Newmark average acceleration is unconditionally stable;
+        # 1 ms resolves the first vertical mode (6.3 Hz) with 160 steps a period.
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+        self.life = Lifecycle()
         self.table = RealTable(self, _variables())
         names = self.table.names
 
@@ -146,10 +170,20 @@ class Bridge(Fmi2Slave):
         self._kernel = None
         self._positions_dirty = True
 
+    def to_xml(self, model_options=None):
+        """pythonfmu's model description with units, Integer types and the ModelStructure."""
+        root = super().to_xml({} if model_options is None else model_options)
+        def dependencies(output):
+            if output.startswith("contact["):  # deck motion at the contact's current position
+                return (output[: output.index("].")] + "].x",)
+            return ()
+
+        return self.table.describe(root, dependencies)
+
     # ------------------------------------------------------------------ FMI values
 
     def set_real(self, vrs, values):
-        idx = self.table.set(vrs, values, allow_parameters=self._kernel is None)
+        idx = self.table.set(vrs, values, allow_parameters=self.parameters_settable())
         if not self._positions_dirty and idx.size and self._is_x[idx].any():
             self._positions_dirty = True
 
@@ -160,12 +194,27 @@ class Bridge(Fmi2Slave):
 
     # ------------------------------------------------------------------ FMI life cycle
 
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.life.setup(start_time)
+
+    def enter_initialization_mode(self):
+        self.life.enter()
+
+    def terminate(self):
+        self.life.terminate()
+
     def exit_initialization_mode(self):
+        self.life.require("fmi2ExitInitializationMode", "initialization")
         values = self.table.values
-        params = kernel.BridgeParams(
-            **{name: float(values[i]) for name, i in zip(_PARAMETER_TEXT, self._parameters)}
-        )
-        self._kernel = kernel.BridgeKernel(params, N_CONTACTS)
+        try:
+            params = kernel.BridgeParams(**{
+                name: (int(values[i]) if name in INTEGER_PARAMETERS else float(values[i]))
+                for name, i in zip(_PARAMETER_TEXT, self._parameters)})
+            self._kernel = kernel.BridgeKernel(params, N_CONTACTS)
+        except ValueError as exc:
+            self.life.state = "error"
+            raise FmiInputError(str(exc)) from exc
+        self.life.state = "stepping"
         if params.n_spans < N_SPANS_MONITORED:
             logger.info(
                 "n_spans=%d < %d monitored spans: span[%d..%d].mid.* stay 0",
@@ -181,6 +230,7 @@ class Bridge(Fmi2Slave):
         self._write_monitors()
 
     def do_step(self, current_time, step_size):
+        self.life.check_step(current_time, step_size)
         k = self._kernel
         if step_size != k.h:
             k.set_step_size(step_size)
@@ -191,6 +241,7 @@ class Bridge(Fmi2Slave):
         v[self._motion] = k.contact_motion().ravel()
         self._positions_dirty = False
         self._write_monitors()
+        self.life.advance(current_time, step_size)
         return True
 
     def _place_contacts(self):
@@ -205,13 +256,15 @@ class Bridge(Fmi2Slave):
     # ------------------------------------------------------------------ rollback
 
     def _get_fmu_state(self):
-        state = {"values": self.table.values.tolist(), "dirty": self._positions_dirty}
+        state = {"values": self.table.values.tolist(), "dirty": self._positions_dirty,
+                 "life": [self.life.state, self.life.time]}
         if self._kernel is not None:
             state["kernel"] = self._kernel.get_state().tolist()
         return state
 
     def _set_fmu_state(self, state):
         self.table.values[:] = state["values"]
+        self.life.state, self.life.time = str(state["life"][0]), float(state["life"][1])
         if self._kernel is not None and "kernel" in state:
             self._kernel.set_state(np.asarray(state["kernel"]))
             self._kernel.set_contacts(self.table.values[self._x])

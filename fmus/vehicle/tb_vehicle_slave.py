@@ -8,8 +8,13 @@ public contract of ``shared/spec/interfaces.md``; ``fmus/vehicle/README.md`` lis
 Behaviour at the FMI boundary:
 
 - Parameters (``fixed``) are read at ``fmi2ExitInitializationMode``, validated, and the kernel is
-  built; an invalid value raises an error naming the parameter (pythonfmu returns ``fmi2Error`` and
-  logs the message). Setting a parameter after initialization is rejected.
+  built; an invalid value raises :class:`FmiInputError` naming the parameter (``fmi2Error`` through
+  the FMU's binary guard, with the message logged). Setting a parameter after initialization, a
+  non-finite input, a step size that is not positive and finite, a communication point that is not
+  the FMU's time and a call in the wrong state are refused the same way.
+- Every output is ``initial="calculated"``: its value at t = 0 depends on the parameters (and on
+  the inputs set in initialization mode). No output depends directly on an input (the inputs act
+  through the next step).
 - Outputs are valid during initialization: the wheelset positions at ``t = 0`` and the wheel loads
   of the car at rest under the current inputs.
 - A change of the communication step size rebuilds the Newmark constants (the state is kept), so
@@ -21,15 +26,25 @@ Behaviour at the FMI boundary:
 
 from __future__ import annotations
 
-import numpy as np
+try:
+    import numpy as np
+except ModuleNotFoundError as exc:  # a host whose Python lacks NumPy: say what is missing
+    raise ModuleNotFoundError(
+        "Vehicle.fmu needs NumPy in the Python interpreter that hosts it (pip install numpy, or put "
+        "a site-packages directory with NumPy on PYTHONPATH)", name="numpy") from exc
 from pythonfmu import Fmi2Slave
+from pythonfmu.default_experiment import DefaultExperiment
 
 try:  # inside the FMU: the bundled private copy (a name no other FMU or host uses)
     from tb_vehicle_lib.vehicle import kernel
-    from tb_vehicle_lib.slave_support import FmiInputError, RealTable, Variable
-except ModuleNotFoundError:  # in-process, from the source tree
+    from tb_vehicle_lib.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess,
+                                              Variable, guard_entries)
+except ModuleNotFoundError as exc:  # in-process, from the source tree
+    if not (exc.name or "").startswith("tb_vehicle_lib"):
+        raise
     from fmus.vehicle import kernel
-    from fmus.slave_support import FmiInputError, RealTable, Variable
+    from fmus.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess, Variable,
+                                    guard_entries)
 
 _PARAMETER_DESCRIPTIONS = {
     "m_c": "mass of the car body [kg]",
@@ -124,23 +139,23 @@ def _variables(params: kernel.VehicleParams):
     x_pos = -kernel.wheelset_offsets(params)
     m = kernel.vehicle_matrices(params)
     for k in range(1, 5):
-        variables.append(
-            Variable(f"wheelset[{k}].x", "output", x_pos[k - 1], "position along the track [m]")
-        )
+        variables.append(Variable(f"wheelset[{k}].x", "output", x_pos[k - 1],
+                                  "position along the track [m]", initial="calculated"))
         for i, (suffix, meaning) in enumerate(_FORCES + _FORCES_S):
             start = m.f_static[3 * (k - 1) + i % 3]
-            variables.append(Variable(f"wheelset[{k}].{suffix}", "output", start, meaning))
-        variables.append(
-            Variable(f"wheelset[{k}].m", "output", params.m_w, "mass of the wheelset [kg]")
-        )
-        variables.append(
-            Variable(f"wheelset[{k}].J", "output", params.J_wx, "roll inertia of the wheelset [kg m2]")
-        )
+            variables.append(Variable(f"wheelset[{k}].{suffix}", "output", start, meaning,
+                                      initial="calculated"))
+        variables.append(Variable(f"wheelset[{k}].m", "output", params.m_w,
+                                  "mass of the wheelset [kg]", initial="calculated"))
+        variables.append(Variable(f"wheelset[{k}].J", "output", params.J_wx,
+                                  "roll inertia of the wheelset [kg m2]", initial="calculated"))
     for body, label in _BODIES:
         for disp, _, meaning, _ in _BODY_MOTIONS:
-            variables.append(Variable(f"{body}.{disp}", "output", 0.0, f"{label}: {meaning}"))
+            variables.append(Variable(f"{body}.{disp}", "output", 0.0, f"{label}: {meaning}",
+                                      initial="calculated"))
         for _, acc, _, meaning in _BODY_MOTIONS:
-            variables.append(Variable(f"{body}.{acc}", "output", 0.0, f"{label}: {meaning}"))
+            variables.append(Variable(f"{body}.{acc}", "output", 0.0, f"{label}: {meaning}",
+                                      initial="calculated"))
     outputs = [f"wheelset[{k}].x" for k in range(1, 5)]
     outputs += [f"wheelset[{k}].{s}" for k in range(1, 5) for s, _ in _FORCES]
     outputs += [f"wheelset[{k}].{s}" for k in range(1, 5) for s, _ in _FORCES_S]
@@ -149,7 +164,8 @@ def _variables(params: kernel.VehicleParams):
     return variables, inputs, outputs
 
 
-class Vehicle(Fmi2Slave):
+@guard_entries
+class Vehicle(TableAccess, Fmi2Slave):
     """One ICE-3 rail car (15 DOF) driven by the motion of its four wheelsets.
 
     Parameters
@@ -165,6 +181,11 @@ class Vehicle(Fmi2Slave):
             "One rail car (body + 2 bogies, 15 DOF) on four wheelsets that follow the rail; "
             "outputs the wheel forces on the rail (Yu, Mao, Guo & Guo 2016)"
         )
+        # 1 ms: the step of every study; the Newmark step is unconditionally stable, and 1 ms
+        # resolves the car's modes (the highest, bogie lateral, 15 Hz) with > 60 steps a period.
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0,
+                                                    step_size=_H_DEFAULT)
+        self.life = Lifecycle()
         variables, inputs, outputs = _variables(kernel.TRAILER)
         self.table = RealTable(self, variables)
         t = self.table
@@ -183,8 +204,12 @@ class Vehicle(Fmi2Slave):
         self.model = None
         self._step_size = None  # the last step size found consistent with the model's h
         self._offsets = kernel.wheelset_offsets(kernel.TRAILER)
-        self._initialized = False
         self._init_outputs_stale = False
+
+    def to_xml(self, model_options=None):
+        """pythonfmu's model description with units, ``initial`` and the ModelStructure."""
+        root = super().to_xml({} if model_options is None else model_options)
+        return self.table.describe(root, dependencies=lambda name: ())
 
     # ---- values ---------------------------------------------------------------------------------
 
@@ -194,8 +219,9 @@ class Vehicle(Fmi2Slave):
         return self.table.get(vrs)
 
     def set_real(self, vrs, values):
-        self.table.set(vrs, values, allow_parameters=not self._initialized)
-        if not self._initialized:
+        before = self.parameters_settable()
+        self.table.set(vrs, values, allow_parameters=before)
+        if before:
             self._init_outputs_stale = True
 
     # ---- life cycle -----------------------------------------------------------------------------
@@ -226,12 +252,29 @@ class Vehicle(Fmi2Slave):
 
     def _refresh_initial_outputs(self):
         self._init_outputs_stale = False
-        self._start()
+        try:
+            self._start()
+        except ValueError as exc:  # a parameter not valid (yet): refused at exitInitializationMode
+            raise FmiInputError(str(exc)) from exc
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.life.setup(start_time)
+
+    def enter_initialization_mode(self):
+        self.life.enter()
 
     def exit_initialization_mode(self):
+        self.life.require("fmi2ExitInitializationMode", "initialization")
         self._init_outputs_stale = False
-        self._start()
-        self._initialized = True
+        try:
+            self._start()
+        except ValueError as exc:
+            self.life.state = "error"
+            raise FmiInputError(str(exc)) from exc
+        self.life.state = "stepping"
+
+    def terminate(self):
+        self.life.terminate()
 
     def _write_outputs(self, t):
         m = self.model
@@ -244,6 +287,7 @@ class Vehicle(Fmi2Slave):
         self.table.values[self._out_idx] = self._out
 
     def do_step(self, current_time, step_size):
+        self.life.check_step(current_time, step_size)
         m = self.model
         if step_size != self._step_size:  # the common case skips the model's h lookups
             if abs(step_size - m.h) > _H_REL_TOL * m.h:
@@ -252,6 +296,7 @@ class Vehicle(Fmi2Slave):
         self.table.values.take(self._in_idx, out=self._in)
         m.step(self._u_w, self._v_w, self._a_w)
         self._write_outputs(current_time + step_size)
+        self.life.advance(current_time, step_size)
         return True
 
     # ---- state for rollback ---------------------------------------------------------------------
@@ -261,12 +306,12 @@ class Vehicle(Fmi2Slave):
             "values": self.table.values.copy(),
             "kernel": self.model.get_state() if self.model is not None else None,
             "h": self.model.h if self.model is not None else None,
-            "initialized": self._initialized,
+            "life": [self.life.state, self.life.time],
         }
 
     def _set_fmu_state(self, state):
         self.table.values[:] = np.asarray(state["values"], dtype=float)
-        self._initialized = bool(state["initialized"])
+        self.life.state, self.life.time = str(state["life"][0]), float(state["life"][1])
         if state["kernel"] is None:
             self.model = None
             self._init_outputs_stale = True

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from fmus.bridge import kernel
-from fmus.bridge.tb_bridge_slave import N_CONTACTS, N_SPANS_MONITORED, OFF_BRIDGE_X, Bridge
+from fmus.bridge.tb_bridge_slave import (INTEGER_PARAMETERS, N_CONTACTS, N_SPANS_MONITORED,
+                                         OFF_BRIDGE_X, Bridge)
 from fmus.slave_support import FmiInputError
 
 
@@ -17,9 +18,21 @@ def started(**parameters):
     slave.setup_experiment(0.0, None, None)
     slave.enter_initialization_mode()
     for name, value in parameters.items():
-        slave.set_real([slave.table.index[name]], [value])
+        set_parameter(slave, name, value)
     slave.exit_initialization_mode()
     return slave
+
+
+def set_parameter(slave, name, value):
+    """fmi2SetInteger for the Integer parameters, fmi2SetReal for the others."""
+    if name in INTEGER_PARAMETERS:
+        slave.set_integer([slave.table.index[name]], [value])
+    else:
+        slave.set_real([slave.table.index[name]], [value])
+
+
+def real_vrs(slave):
+    return [i for i, n in enumerate(slave.table.names) if n not in INTEGER_PARAMETERS]
 
 
 def test_names_follow_the_interface_contract():
@@ -91,14 +104,14 @@ def test_nan_and_infinite_inputs_are_rejected_by_name():
 
 @pytest.mark.parametrize("name, value, message", [
     ("EI_y", 0.0, "EI_y must be positive"),
-    ("n_spans", 1.5, "n_spans must be an integer"),
+    ("n_spans", 0, "n_spans must be"),
     ("GI_t", -2.0, "GI_t must be positive"),
 ])
 def test_bad_parameters_fail_initialization_naming_them(name, value, message):
     slave = Bridge(instance_name="t")
     slave.enter_initialization_mode()
-    slave.set_real([slave.table.index[name]], [value])
-    with pytest.raises(ValueError, match=message):
+    set_parameter(slave, name, value)
+    with pytest.raises(FmiInputError, match=message):
         slave.exit_initialization_mode()
 
 
@@ -118,9 +131,10 @@ def test_fmu_state_rollback_repeats_a_step():
     state = slave._get_fmu_state()
     restored = Bridge._fmu_state_from_bytes(Bridge._fmu_state_to_bytes(state))  # JSON round trip
     slave.do_step(3e-3, 1e-3)
-    first = slave.get_real(list(range(len(slave.table.names))))
+    first = slave.get_real(real_vrs(slave))
+    slave._set_fmu_state(restored)
     slave.set_real(contact_vrs(slave, "x")[:1], [70.0])  # a trial the master then rolls back
     slave.do_step(3e-3, 1e-3)
     slave._set_fmu_state(restored)
     slave.do_step(3e-3, 1e-3)
-    assert slave.get_real(list(range(len(slave.table.names)))) == first
+    assert slave.get_real(real_vrs(slave)) == first

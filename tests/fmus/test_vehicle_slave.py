@@ -191,14 +191,15 @@ def test_non_positive_parameter_is_rejected_naming_it():
     slave = Vehicle(instance_name="t")
     slave.enter_initialization_mode()
     slave.set_real(vr(slave, ["k2z"]), [0.0])
-    with pytest.raises(ValueError, match="k2z must be positive, got 0.0 N/m"):
+    with pytest.raises(FmiInputError, match="k2z must be positive, got 0.0 N/m"):
         slave.exit_initialization_mode()
 
 
 def test_negative_speed_is_rejected():
     slave = Vehicle(instance_name="t")
     slave.set_real(vr(slave, ["speed"]), [-3.0])
-    with pytest.raises(ValueError, match="speed must be non-negative, got -3.0 m/s"):
+    slave.enter_initialization_mode()
+    with pytest.raises(FmiInputError, match="speed must be non-negative, got -3.0 m/s"):
         slave.exit_initialization_mode()
 
 
