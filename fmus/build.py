@@ -13,14 +13,25 @@ layout staged for FMU ``<name>`` is::
     tb_<name>_lib/<name>/build_options.py   build-time options (the bridge's contact count)
 
 Kernels import shared code relatively (``from ..newmark import …``), so the copy works unchanged.
+
+On Linux the FMU's binary ``binaries/linux64/<Name>.so`` is the FMI guard ``fmi2_guard.c``, compiled
+here with the system C compiler (``$CC`` or ``cc``), in front of pythonfmu's binary, which moves to
+``binaries/linux64/<Name>_pythonfmu.so``: the guard returns ``fmi2Error`` for the errors the slave
+marks recoverable and loads libpython into a host that lacks it (see the C file). Without a
+compiler the FMU keeps pythonfmu's binary alone (a warning says so): it then reports every error as
+``fmi2Fatal`` and needs ``LD_PRELOAD`` of libpython in a non-Python host.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import shutil
+import subprocess
 import sys
+import sysconfig
 import tempfile
+import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -82,8 +93,50 @@ def _build_one(name: str, out_dir: Path, options: dict[str, object], handle_stat
                 del sys.modules[mod]
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
+    if sys.platform.startswith("linux"):
+        _add_guard(Path(fmu), name.capitalize())
     logger.info("built %s", fmu)
     return Path(fmu)
+
+
+def _libpython() -> tuple[str, str]:
+    """``(path, soname)`` of the shared libpython of this interpreter (empty strings if none)."""
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    for folder in (sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LIBPL")):
+        if folder and soname and (Path(folder) / soname).exists():
+            return str(Path(folder) / soname), soname
+    return "", soname if soname.endswith(".so") or ".so." in soname else ""
+
+
+def _add_guard(fmu: Path, model_identifier: str) -> None:
+    """Put the compiled FMI guard in front of pythonfmu's Linux binary inside ``fmu``."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        logger.warning("no C compiler: %s keeps pythonfmu's binary alone (errors are fmi2Fatal, "
+                       "and a non-Python host needs LD_PRELOAD of libpython)", fmu.name)
+        return
+    path, soname = _libpython()
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    with tempfile.TemporaryDirectory(prefix="tb_guard_") as tmp:
+        guard = Path(tmp) / f"{model_identifier}.so"
+        command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+                   f'-DTB_LIBPYTHON="{path}"', f'-DTB_LIBPYTHON_SONAME="{soname}"',
+                   f'-DTB_PYTHON_VERSION="{version}"', "-o", str(guard), str(HERE / "fmi2_guard.c"),
+                   "-ldl"]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"compiling fmus/fmi2_guard.c failed:\n{done.stderr}")
+        binary = f"binaries/linux64/{model_identifier}.so"
+        rebuilt = Path(tmp) / fmu.name
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                data = src.read(item)
+                if item.filename == binary:
+                    dst.writestr(f"binaries/linux64/{model_identifier}_pythonfmu.so", data)
+                else:
+                    dst.writestr(item, data)
+            dst.write(guard, binary)
+        shutil.move(str(rebuilt), str(fmu))
 
 
 def build_vehicle(out_dir: str | Path = ".") -> Path:

@@ -22,6 +22,7 @@ imports nothing from the project.
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
 import re
@@ -136,8 +137,6 @@ class FmiInputError(ValueError):
     """A value, call or argument the FMU cannot accept (``fmi2Error``); the message names it."""
 
 
-#: Objects kept alive on behalf of pythonfmu 0.7's C layer (see :func:`guard_entries`).
-_RELEASED_BY_HOST = []
 #: True inside a built FMU, where this module is the private copy ``tb_<name>_lib.slave_support``.
 _INSIDE_FMU = __name__.startswith("tb_")
 #: The Python methods pythonfmu's C layer calls on an instance.
@@ -148,6 +147,14 @@ FMI_ENTRIES = (
 )
 
 
+def _py_incref(obj) -> None:
+    """``Py_IncRef(obj)`` in the running interpreter: one reference that nobody holds."""
+    incref = ctypes.pythonapi.Py_IncRef
+    incref.argtypes = [ctypes.py_object]
+    incref.restype = None
+    incref(obj)
+
+
 def guard_entries(cls):
     """Class decorator: keep an FMU instance alive through an exception in an FMI entry.
 
@@ -155,9 +162,10 @@ def guard_entries(cls):
     its log queue (``Py_XDECREF`` of ``pInstance_``, ``pClass_``, ``pMessages_``) on every Python
     exception but keeps the pointers, and its destructor releases them once more. The next call
     (``fmi2Terminate``, ``fmi2DoStep``) then runs on a freed object (the host segfaults), and
-    ``fmi2FreeInstance`` frees it twice (heap corruption, seen as a crash at exit). Each exception
-    that leaves an entry here first takes one reference to each of the three objects, which
-    balances the C layer's extra release: the instance stays valid and is freed once.
+    ``fmi2FreeInstance`` or ``fmi2Reset`` frees it twice (heap corruption, seen as a crash at exit).
+    Each exception that leaves an entry here first adds one to the reference count of each of the
+    three objects (``Py_IncRef``; no container holds them), which balances the C layer's extra
+    release: the instance stays valid and is freed exactly once, by the C layer's last release.
     """
     for name in FMI_ENTRIES:
         method = getattr(cls, name, None)
@@ -171,7 +179,8 @@ def guard_entries(cls):
                     return method(self, *args)
                 except BaseException:
                     if _INSIDE_FMU:
-                        _RELEASED_BY_HOST.append((self, type(self), self.log_queue))
+                        for obj in (self, type(self), self.log_queue):
+                            _py_incref(obj)
                     raise
 
             entry._guarded = True

@@ -120,7 +120,7 @@ def _sources_hash(n_contacts: int) -> str:
     root = Path(fmus.__file__).resolve().parent
     digest = hashlib.sha256(f"n_contacts={n_contacts}\n".encode())
     for path in sorted(root.rglob("*")):
-        if path.suffix in (".py", ".md") and "__pycache__" not in path.parts:
+        if path.suffix in (".py", ".md", ".c") and "__pycache__" not in path.parts:
             digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
