@@ -11,7 +11,18 @@
  *   - returns fmi2Error, not fmi2Fatal, when the Python slave raised FmiInputError (a value,
  *     argument or call the FMU refuses: recoverable), logging the message with fmi2Error;
  *   - always passes error, fatal and warning messages to the host's logger (pythonfmu drops them
- *     unless debug logging is on), the others when the host turned logging on.
+ *     unless debug logging is on), the others when the host turned logging on;
+ *   - releases pythonfmu's interpreter state before pythonfmu's own exit handlers run. pythonfmu
+ *     0.7 keeps it in a static std::shared_ptr and also resets that pointer from an ELF destructor
+ *     (onLibraryUnload -> finalizePythonInterpreter). When the host exits with the library still
+ *     loaded (it freed the instances without dlclose, as libcosim, ecos and the project's master
+ *     do), exit() first runs the shared_ptr's static destructor and then the ELF destructor, which
+ *     resets the destroyed pointer again: a read of freed memory (valgrind: "Invalid read of size
+ *     4 in finalizePythonInterpreter ... block free'd by __run_exit_handlers") and, about once in
+ *     ten exits, heap corruption ("corrupted double-linked list", exit code 134). An atexit handler
+ *     registered after pythonfmu's binary is loaded runs before its static destructors (exit
+ *     handlers run last-in first-out) and calls finalizePythonInterpreter while the pointer is
+ *     alive; the later resets then find it empty.
  *
  * The FMI 2.0 types and signatures are declared here from the standard (FMI 2.0.4, section 2.1).
  * Compile: cc -shared -fPIC -O2 -DTB_LIBPYTHON='"..."' -DTB_LIBPYTHON_SONAME='"..."' fmi2_guard.c -ldl
@@ -164,6 +175,15 @@ static int ensure_libpython(char *tried, size_t size)
     return -1;
 }
 
+/* pythonfmu's finalizePythonInterpreter: resets its static interpreter state. */
+static void (*p_finalize)(void);
+
+static void release_interpreter_state(void)
+{
+    if (p_finalize != NULL)
+        p_finalize();
+}
+
 /* Load pythonfmu's binary from this library's folder; 0 on success, else a message in err. */
 static int ensure_backend(char *err, size_t size)
 {
@@ -188,6 +208,9 @@ static int ensure_backend(char *err, size_t size)
     }
 #define RESOLVE(f) p_##f = dlsym(backend, #f); if (p_##f == NULL) { snprintf(err, size, "%s lacks " #f, path); return -1; }
     BACKEND_FUNCTIONS(RESOLVE)
+    p_finalize = (void (*)(void))dlsym(backend, "finalizePythonInterpreter");
+    if (p_finalize != NULL)
+        atexit(release_interpreter_state);
     return 0;
 }
 

@@ -27,6 +27,8 @@ import functools
 import math
 import re
 from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -410,6 +412,37 @@ class RealTable:
                 raise FmiInputError(f"{self.names[bad]} must be finite, got {vals[~finite][0]}")
         self.values[where] = vals
         return idx
+
+    def read_start_values(self, resources) -> bool:
+        """Take the parameters' start values from the FMU's own ``modelDescription.xml``.
+
+        A tool that edits the start values of a copy of the FMU (as ``trainbridge export-ssp`` does
+        for each component) then gets an FMU that starts from them in every host, also in one that
+        sets no start value itself (FMI 2.0 §2.2.7: a start value is the FMU's initial value).
+
+        Parameters
+        ----------
+        resources : str or None
+            The ``resources`` folder pythonfmu passes to the slave; the description is beside it.
+
+        Returns
+        -------
+        bool
+            True if a description was found and read.
+        """
+        if not resources or Path(resources).name != "resources":  # not an extracted FMU
+            return False
+        path = Path(resources).parent / "modelDescription.xml"
+        if not path.is_file():
+            return False
+        for element in ElementTree.parse(path).getroot().iter("ScalarVariable"):
+            i = self.index.get(element.get("name"))
+            if i is None or not self._parameter[i] or len(element) == 0:
+                continue
+            start = element[0].get("start")
+            if start is not None:
+                self.values[i] = float(start)
+        return True
 
     def describe(self, root: Element, dependencies) -> Element:
         """Add units, types, ``initial`` and the ``ModelStructure`` to pythonfmu's model description.

@@ -151,6 +151,7 @@ class Bridge(TableAccess, Fmi2Slave):
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
         self.life = Lifecycle()
         self.table = RealTable(self, _variables())
+        self.table.read_start_values(kwargs.get("resources"))
         names = self.table.names
 
         def names_of(quantity):

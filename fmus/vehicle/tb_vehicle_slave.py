@@ -204,7 +204,9 @@ class Vehicle(TableAccess, Fmi2Slave):
         self.model = None
         self._step_size = None  # the last step size found consistent with the model's h
         self._offsets = kernel.wheelset_offsets(kernel.TRAILER)
-        self._init_outputs_stale = False
+        # parameters edited in this FMU's description (an SSP component's copy) make the outputs
+        # computed from the trailer defaults stale
+        self._init_outputs_stale = t.read_start_values(kwargs.get("resources"))
 
     def to_xml(self, model_options=None):
         """pythonfmu's model description with units, ``initial`` and the ModelStructure."""
