@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import json
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from xml.etree import ElementTree
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -139,6 +139,8 @@ class FmiInputError(ValueError):
     """A value, call or argument the FMU cannot accept (``fmi2Error``); the message names it."""
 
 
+#: Parameter start values of a copy of the FMU, in its ``resources`` (see :meth:`RealTable.read_start_values`).
+START_VALUES_FILE = "start_values.json"
 #: True inside a built FMU, where this module is the private copy ``tb_<name>_lib.slave_support``.
 _INSIDE_FMU = __name__.startswith("tb_")
 #: The Python methods pythonfmu's C layer calls on an instance.
@@ -414,34 +416,37 @@ class RealTable:
         return idx
 
     def read_start_values(self, resources) -> bool:
-        """Take the parameters' start values from the FMU's own ``modelDescription.xml``.
+        """Take parameter values from ``resources/start_values.json`` when the FMU has one.
 
-        A tool that edits the start values of a copy of the FMU (as ``trainbridge export-ssp`` does
-        for each component) then gets an FMU that starts from them in every host, also in one that
-        sets no start value itself (FMI 2.0 §2.2.7: a start value is the FMU's initial value).
+        A tool that gives a copy of the FMU other start values (``trainbridge export-ssp`` does, for
+        each component of the system) writes them into the copy's model description and into this
+        file, so that the copy starts from them in every host, also in one that sets no start value
+        itself (FMI 2.0 §2.2.7: a start value is the FMU's initial value). The file, not the
+        description, is read: hosts need not extract ``modelDescription.xml`` (FMPy does not).
 
         Parameters
         ----------
         resources : str or None
-            The ``resources`` folder pythonfmu passes to the slave; the description is beside it.
+            The ``resources`` folder pythonfmu passes to the slave.
 
         Returns
         -------
         bool
-            True if a description was found and read.
+            True if the file was found and applied.
+
+        Raises
+        ------
+        FmiInputError
+            If the file names a variable that is not a parameter of this FMU.
         """
-        if not resources or Path(resources).name != "resources":  # not an extracted FMU
+        path = Path(resources) / START_VALUES_FILE if resources else None
+        if path is None or not path.is_file():
             return False
-        path = Path(resources).parent / "modelDescription.xml"
-        if not path.is_file():
-            return False
-        for element in ElementTree.parse(path).getroot().iter("ScalarVariable"):
-            i = self.index.get(element.get("name"))
-            if i is None or not self._parameter[i] or len(element) == 0:
-                continue
-            start = element[0].get("start")
-            if start is not None:
-                self.values[i] = float(start)
+        for name, value in json.loads(path.read_text()).items():
+            i = self.index.get(name)
+            if i is None or not self._parameter[i]:
+                raise FmiInputError(f"{path.name}: {name} is not a parameter of this FMU")
+            self.values[i] = float(value)
         return True
 
     def describe(self, root: Element, dependencies) -> Element:

@@ -25,11 +25,14 @@ the FMU variables' units, defined in ``ssd:Units``.
 from __future__ import annotations
 
 import io
+import json
 import logging
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 from xml.sax.saxutils import quoteattr
+
+from fmus.slave_support import START_VALUES_FILE
 
 from .cosim import MOTION_SUFFIXES
 from .engines import locate_fmus
@@ -234,7 +237,11 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
 
 
 def fmu_with_start_values(fmu: str | Path, starts: dict[str, float]) -> bytes:
-    """The bytes of a copy of ``fmu`` whose model description starts ``starts`` (name → value).
+    """The bytes of a copy of ``fmu`` that starts its parameters at ``starts`` (name → value).
+
+    The values go into the copy's model description (``start``) and into
+    ``resources/start_values.json``, from which the FMU takes them when it is instantiated (hosts
+    need not extract the model description, and need not set start values).
 
     Raises
     ------
@@ -262,4 +269,7 @@ def fmu_with_start_values(fmu: str | Path, starts: dict[str, float]) -> bytes:
                 if item.filename == "modelDescription.xml":
                     data = ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
                 dst.writestr(item, data)
+            dst.writestr(f"resources/{START_VALUES_FILE}", json.dumps(
+                {k: (int(v) if float(v).is_integer() else float(v)) for k, v in starts.items()},
+                indent=1))
     return buffer.getvalue()

@@ -1,13 +1,22 @@
-"""The SSP export runs in libcosim (an independent FMI master) and agrees with `--coupling jacobi`.
+"""The SSP export gives the same numbers in libcosim and in ecos as `--coupling jacobi`.
 
-libcosim's fixed-step algorithm steps every slave from the values transferred at the end of the
-previous step (zero-order hold); orchestrator's ``jacobi`` mirrors that ordering, so the two must
-agree to round-off; the acceptance bound is 0.1 % of peak.
+libcosim's and ecos's fixed-step algorithms step every slave from the values transferred at the
+end of the previous step (zero-order hold); orchestrator's ``jacobi`` mirrors that ordering, so
+the three must agree to round-off: the bound is 1e-9 of peak (measured: about 1e-12). The ecos
+command line (a C++ host, no option besides the step) writes its CSV with six decimals, so its run
+is checked to the CSV's precision (5e-7 absolute).
 """
 
+import csv
+import os
+import shutil
+import subprocess
+import sysconfig
 import zipfile
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from orchestrator.cli import main
 from orchestrator.cosim import CosimEngine
@@ -15,46 +24,121 @@ from orchestrator.study import load_study
 
 from .conftest import SHORT
 
+PROBES = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
+          "car1.body.az": ("car1", "body.az"),
+          "bridge.span1.mid.az": ("bridge", "span[1].mid.az")}
 
-def test_libcosim_runs_the_export_like_jacobi(tmp_path, capsys, fmu_dir):
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory, fmu_dir):
+    """``(ssp path, jacobi result, n_steps, h)`` of the one-car short study."""
+    tmp = tmp_path_factory.mktemp("ssp")
+    cfg = tmp / "study.toml"
+    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    ssp = tmp / "train_bridge.ssp"
+    assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(fmu_dir),
+                 "--out", str(ssp)]) == 0
+    engine = CosimEngine(load_study(overrides=SHORT), fmu_dir=fmu_dir, coupling="jacobi")
+    try:
+        ref = engine.run(None)
+        n_steps, h = engine.grid.n_steps, engine.grid.h
+    finally:
+        engine.close()
+    return ssp, ref, n_steps, h
+
+
+def relative_error(channel, values, ref):
+    mine = ref.channels[channel][: len(values)]
+    return np.abs(np.asarray(values) - mine).max() / np.abs(ref.channels[channel]).max()
+
+
+def test_archive_layout_and_parameter_bindings(exported):
+    ssp = exported[0]
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        ssd = z.read("SystemStructure.ssd").decode()
+        starts = z.open("resources/car1.fmu")
+        with zipfile.ZipFile(starts) as car:
+            assert "resources/start_values.json" in car.namelist()
+    assert {"SystemStructure.ssd", "resources/car1.fmu", "resources/bridge.fmu"} <= names
+    assert '<ssv:ParameterSet version="1.0" name="trainbridge">' in ssd
+    assert '<ssv:Parameter name="n_spans"><ssv:Integer value="3"/></ssv:Parameter>' in ssd
+    assert '<ssd:Connector name="speed" kind="parameter"><ssc:Real unit="m/s"/></ssd:Connector>' in ssd
+    assert '<ssc:Unit name="N"><ssc:BaseUnit kg="1" m="1" s="-2"/></ssc:Unit>' in ssd
+
+
+def test_libcosim_runs_the_export_like_jacobi(exported):
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
-    cfg = tmp_path / "study.toml"
-    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
-    ssp = tmp_path / "train_bridge.ssp"
-    assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(fmu_dir),
-                 "--out", str(ssp)]) == 0
-    assert f"wrote {ssp}" in capsys.readouterr().out
-    with zipfile.ZipFile(ssp) as z:
-        assert {"SystemStructure.ssd", "resources/Vehicle.fmu", "resources/Bridge.fmu"} <= \
-            set(z.namelist())
-
-    study = load_study(overrides=SHORT)
-    engine = CosimEngine(study, fmu_dir=fmu_dir, coupling="jacobi")
-    try:
-        ref = engine.run(None)
-        n_steps = engine.grid.n_steps
-    finally:
-        engine.close()
-
+    ssp, ref, n_steps, _ = exported
     execution = CosimExecution.from_ssp_file(str(ssp))
     index = {s.name.decode(): s.index for s in execution.slave_infos()}
     refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
             for name, i in index.items()}
     observer = CosimObserver.create_time_series(buffer_size=n_steps + 10)
     execution.add_observer(observer)
-    probes = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
-              "car1.body.az": ("car1", "body.az")}
-    for slave, var in probes.values():
+    for slave, var in PROBES.values():
         observer.start_time_series(index[slave], refs[slave][var], CosimVariableType.REAL)
     execution.simulate_until(n_steps * 1_000_000)  # libcosim counts integer nanoseconds
-    for channel, (slave, var) in probes.items():
+    for channel, (slave, var) in PROBES.items():
         _, steps, values = observer.time_series_real_samples(
             index[slave], refs[slave][var], 0, n_steps + 1)
         steps, values = np.asarray(steps), np.asarray(values)
         assert steps.size > 0.99 * n_steps
-        mine = ref.channels[channel][steps]
-        err = np.abs(values - mine).max() / np.abs(ref.channels[channel]).max()
-        assert err < 1e-3, f"{channel}: libcosim vs jacobi differ by {100 * err:.3g} % of peak"
+        err = np.abs(values - ref.channels[channel][steps]).max() / np.abs(
+            ref.channels[channel]).max()
+        assert err < 1e-9, f"{channel}: libcosim vs jacobi differ by {err:.3g} of peak"
+
+
+def test_ecos_library_runs_the_export_like_jacobi(exported):
+    """ecos (through its C API, full double precision) with no parameter set named."""
+    from ecospy.EcosSimulation import EcosSimulation
+
+    ssp, ref, n_steps, h = exported
+    sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
+    try:
+        sim.init()
+        series = {c: [sim.get_real(f"{s}::{v}")] for c, (s, v) in PROBES.items()}
+        for _ in range(n_steps):
+            sim.step()
+            for c, (s, v) in PROBES.items():
+                series[c].append(sim.get_real(f"{s}::{v}"))
+        sim.terminate()
+    finally:
+        sim.free()
+    for channel, values in series.items():
+        assert len(values) == len(ref.channels[channel])
+        err = relative_error(channel, values, ref)
+        assert err < 1e-9, f"{channel}: ecos vs jacobi differ by {err:.3g} of peak"
+
+
+def test_ecos_command_line_runs_the_export_with_no_option(exported, tmp_path):
+    """`ecos simulate --path system.ssp`: no --parameterSet, no LD_PRELOAD."""
+    import ecospy
+
+    ssp, ref, n_steps, h = exported
+    ecos = tmp_path / "ecos"
+    shutil.copy2(Path(ecospy.__file__).parent / "binaries" / "ecos", ecos)
+    ecos.chmod(0o755)
+    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+    env["PYTHONPATH"] = sysconfig.get_paths()["purelib"]
+    local = tmp_path / "system.ssp"
+    shutil.copy2(ssp, local)
+    done = subprocess.run([str(ecos), "simulate", "--path", str(local), "--stepSize", repr(h),
+                           "--stopTime", repr(n_steps * h)], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    with open(tmp_path / "system.csv") as fh:
+        rows = list(csv.reader(fh))
+    header = [c.strip() for c in rows[0]]
+    for channel, (slave, var) in PROBES.items():
+        col = header.index(f"{slave}::{var}[REAL]")
+        values = [float(r[col]) for r in rows[1:]]
+        assert len(values) >= n_steps
+        mine = ref.channels[channel][: len(values)]
+        assert np.abs(mine).max() > 1e-4  # the train moved: the parameters reached ecos
+        # the CSV prints six decimals: each value within 5e-7 of the unrounded one
+        err = np.abs(np.asarray(values) - mine).max()
+        assert err <= 5e-7 * (1 + 1e-9), f"{channel}: ecos CLI vs jacobi differ by {err:.3g}"
