@@ -223,11 +223,6 @@ def test_fmus_are_self_contained(fmus_dir, tmp_path):
                          start_values={{"contact[1].x": 16.0, "contact[1].Fz": 1e5}},
                          output=["span[1].mid.z"])
         print(r["wheelset[1].Fz"][-1], b["span[1].mid.z"][-1], flush=True)
-        # Leave without the interpreter's teardown: pythonfmu 0.7 has been seen to corrupt the
-        # heap while two FMUs' Python slaves are finalised at exit ("corrupted double-linked
-        # list", once in about twenty runs). What this test checks is done by now.
-        import os
-        os._exit(0)
     """)
     out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
                          text=True, timeout=120)
