@@ -306,3 +306,33 @@ def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
     assert 0 <= done.returncode < 128, (done.returncode, done.stdout + done.stderr)
     text = done.stdout + done.stderr
     assert "fmi2Error" in text and "no libpython" in text and "LD_PRELOAD" in text, text[-3000:]
+
+
+def test_missing_dependency_is_named_in_the_hosts_log(fmus_dir, tmp_path):
+    """A host Python without SciPy: fmi2Instantiate fails and the log names the missing module."""
+    script = textwrap.dedent(f"""
+        import sys
+        sys.modules["scipy"] = None   # this interpreter has no SciPy
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                               fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               calloc, free)
+        fmu = {str(fmus_dir / 'Vehicle.fmu')!r}
+        md = read_model_description(fmu)
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, category, text: print(status, text.decode()))
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+                          modelIdentifier="Vehicle", instanceName="probe")
+        try:
+            slave.instantiate(callbacks=callbacks)
+        except Exception as exc:
+            print("instantiate failed:", exc)
+    """)
+    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "instantiate failed" in done.stdout
+    assert "scipy" in done.stdout, done.stdout[-2000:]
