@@ -13,6 +13,7 @@ same directory. pythonfmu's ``fmi2Reset`` re-creates the Python slave object, so
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import logging
 import shutil
@@ -157,11 +158,21 @@ class Slave:
     """
 
     def __init__(self, archive: FmuArchive, name: str):
-        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE, free)
 
         self.archive = archive
         self.name = name
         self.time = 0.0
+        self._messages: collections.deque = collections.deque(maxlen=8)
+        # The instance's own logger callbacks, kept alive with it. FMPy's default callbacks go
+        # through one process-wide proxy that the last simulate_fmu(logger=...) repoints at its own,
+        # later freed, callback: an FMU logging an error through them can then crash the process.
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._fmu = FMU2Slave(guid=archive.model_description.guid,
                               unzipDirectory=str(archive.unzip_dir),
                               modelIdentifier=archive.model_identifier,
@@ -171,18 +182,31 @@ class Slave:
         self._set_integer = functions["fmi2SetInteger"]
         self._get_real = functions["fmi2GetReal"]
         self._do_step = functions["fmi2DoStep"]
-        self._fmu.instantiate()
+        self._fmu.instantiate(callbacks=self._callbacks)
         self.component = self._fmu.component
         self._initialized = False
         self._states: list = []
 
     # -- status -------------------------------------------------------------------------------
 
+    def _log(self, env, instance, status, category, message) -> None:
+        """The FMU's log messages: to :mod:`logging`, and the last few kept for :class:`FmiError`.
+
+        The project's FMUs pass the text as the format (``%`` doubled), so it needs no formatting.
+        """
+        text = (message or b"").decode("utf-8", errors="replace").replace("%%", "%")
+        if status > _FMI2_WARNING:
+            self._messages.append(text.rsplit("\n", 1)[-1])
+        logger.log(logging.WARNING if status >= _FMI2_WARNING else logging.DEBUG,
+                   "%s (%s): %s", self.name, _STATUS_NAMES.get(status, status), text)
+
     def _check(self, status: int, call: str) -> None:
         """The one place FMI statuses are judged: above Warning raises :class:`FmiError`."""
         if status > _FMI2_WARNING:
+            said = f" ({'; '.join(self._messages)})" if self._messages else ""
+            self._messages.clear()
             raise FmiError(self.name, self.time, call,
-                           f"returned {_STATUS_NAMES.get(status, status)}")
+                           f"returned {_STATUS_NAMES.get(status, status)}{said}")
 
     def _guard(self, call: str, function, *args):
         """Call an FMPy method and translate its status exception into :class:`FmiError`."""
