@@ -13,6 +13,7 @@ same directory. pythonfmu's ``fmi2Reset`` re-creates the Python slave object, so
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import logging
 import shutil
@@ -88,6 +89,7 @@ class FmuArchive:
         self.value_references = {v.name: v.valueReference
                                  for v in self.model_description.modelVariables}
         self.causality = {v.name: v.causality for v in self.model_description.modelVariables}
+        self.types = {v.name: v.type for v in self.model_description.modelVariables}
         self.model_identifier = self.model_description.coSimulation.modelIdentifier
         self.can_get_set_state = bool(self.model_description.coSimulation.canGetAndSetFMUstate)
 
@@ -156,31 +158,55 @@ class Slave:
     """
 
     def __init__(self, archive: FmuArchive, name: str):
-        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE, free)
 
         self.archive = archive
         self.name = name
         self.time = 0.0
+        self._messages: collections.deque = collections.deque(maxlen=8)
+        # The instance's own logger callbacks, kept alive with it. FMPy's default callbacks go
+        # through one process-wide proxy that the last simulate_fmu(logger=...) repoints at its own,
+        # later freed, callback: an FMU logging an error through them can then crash the process.
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._fmu = FMU2Slave(guid=archive.model_description.guid,
                               unzipDirectory=str(archive.unzip_dir),
                               modelIdentifier=archive.model_identifier,
                               instanceName=name)
         functions = self._fmu._functions
         self._set_real = functions["fmi2SetReal"]
+        self._set_integer = functions["fmi2SetInteger"]
         self._get_real = functions["fmi2GetReal"]
         self._do_step = functions["fmi2DoStep"]
-        self._fmu.instantiate()
+        self._fmu.instantiate(callbacks=self._callbacks)
         self.component = self._fmu.component
         self._initialized = False
         self._states: list = []
 
     # -- status -------------------------------------------------------------------------------
 
+    def _log(self, env, instance, status, category, message) -> None:
+        """The FMU's log messages: to :mod:`logging`, and the last few kept for :class:`FmiError`.
+
+        The project's FMUs pass the text as the format (``%`` doubled), so it needs no formatting.
+        """
+        text = (message or b"").decode("utf-8", errors="replace").replace("%%", "%")
+        if status > _FMI2_WARNING:
+            self._messages.append(text.rsplit("\n", 1)[-1])
+        logger.log(logging.WARNING if status >= _FMI2_WARNING else logging.DEBUG,
+                   "%s (%s): %s", self.name, _STATUS_NAMES.get(status, status), text)
+
     def _check(self, status: int, call: str) -> None:
         """The one place FMI statuses are judged: above Warning raises :class:`FmiError`."""
         if status > _FMI2_WARNING:
+            said = f" ({'; '.join(self._messages)})" if self._messages else ""
+            self._messages.clear()
             raise FmiError(self.name, self.time, call,
-                           f"returned {_STATUS_NAMES.get(status, status)}")
+                           f"returned {_STATUS_NAMES.get(status, status)}{said}")
 
     def _guard(self, call: str, function, *args):
         """Call an FMPy method and translate its status exception into :class:`FmiError`."""
@@ -205,15 +231,19 @@ class Slave:
         Parameters
         ----------
         parameters : mapping of str to float
-            Real parameters by FMI name (set in the *instantiated* state, as FMI 2.0 §4.2.4).
+            Parameters by FMI name (set in the *instantiated* state, as FMI 2.0 §4.2.4); those
+            the FMU declares Integer go through ``fmi2SetInteger`` (their values must be whole).
         start_time : float
             ``t0`` [s].
         inputs : sequence of Port
             Ports whose current values are set during initialisation mode.
         """
         self.time = float(start_time)
-        if parameters:
-            names = list(parameters)
+        integers = [n for n in parameters if self.archive.types.get(n) == "Integer"]
+        if integers:
+            self.set_integers({n: parameters[n] for n in integers})
+        names = [n for n in parameters if n not in integers]
+        if names:
             port = Port(self, names, np.array([float(parameters[n]) for n in names]))
             self.set(port)
         self._guard("fmi2SetupExperiment", self._fmu.setupExperiment, None, self.time)
@@ -252,6 +282,20 @@ class Slave:
     def set(self, port: Port) -> None:
         """Write ``port.values`` to the FMU (one ``fmi2SetReal``)."""
         self._check(self._set_real(self.component, port.vrs, port.n, port._ptr), "fmi2SetReal")
+
+    def set_integers(self, values: Mapping[str, float]) -> None:
+        """Set Integer variables by name (one ``fmi2SetInteger``); each value must be whole."""
+        names = list(values)
+        ints = []
+        for name in names:
+            value = float(values[name])
+            if not value.is_integer():
+                raise FmiError(self.name, self.time, "fmi2SetInteger",
+                               f"value {value} is not a whole number", variable=name)
+            ints.append(int(value))
+        vrs = (ctypes.c_uint * len(names))(*[self.archive.vr(n) for n in names])
+        buffer = (ctypes.c_int * len(names))(*ints)
+        self._check(self._set_integer(self.component, vrs, len(names), buffer), "fmi2SetInteger")
 
     def get(self, port: Port) -> None:
         """Read the FMU's values into ``port.values`` (one ``fmi2GetReal``)."""
