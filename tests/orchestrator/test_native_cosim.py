@@ -164,7 +164,8 @@ def test_result_file_records_the_vehicle_fmu(native_dir, tmp_path):
 
 
 def test_export_ssp_with_native_vehicles_runs_in_libcosim(native_dir, tmp_path):
-    """The archive names VehicleNative.fmu; libcosim runs it like the pythonfmu export."""
+    """The car's FMU copy in the archive is VehicleNative.fmu; libcosim runs it like the pythonfmu
+    export."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -175,11 +176,13 @@ def test_export_ssp_with_native_vehicles_runs_in_libcosim(native_dir, tmp_path):
         ssp = tmp_path / f"{kind}.ssp"
         assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(native_dir),
                      "--vehicle-fmu", kind, "--out", str(ssp)]) == 0
-        member = "resources/VehicleNative.fmu" if kind == "native" else "resources/Vehicle.fmu"
+        identifier = "VehicleNative" if kind == "native" else "Vehicle"
         with zipfile.ZipFile(ssp) as z:
-            names = set(z.namelist())
             ssd = z.read("SystemStructure.ssd").decode()
-        assert member in names and f'source="{member}"' in ssd
+            with zipfile.ZipFile(z.open("resources/car1.fmu")) as car:  # the car's own copy
+                description = car.read("modelDescription.xml").decode()
+        assert 'source="resources/car1.fmu"' in ssd
+        assert f'modelIdentifier="{identifier}"' in description
         execution = CosimExecution.from_ssp_file(str(ssp))
         index = {s.name.decode(): s.index for s in execution.slave_infos()}
         refs = {v.name.decode(): v.reference for v in execution.slave_variables(index["car1"])}
