@@ -27,10 +27,10 @@ def _study(args):
 
 
 def _settings(args):
-    from .stochastic import DEFAULT_CHANNELS, StochasticSettings
+    from .stochastic import StochasticSettings
 
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
-        if args.channels else DEFAULT_CHANNELS
+        if args.channels else StochasticSettings.channels
     return StochasticSettings(channels=channels, n_grid=args.grid, pdf_every=args.pdf_every,
                               batch_size=args.batch_size, fmu_dir=args.fmu_dir)
 
@@ -160,7 +160,10 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channels", default=None, metavar="LIST",
                    help="comma-separated channel names or patterns treated as random "
                         "(default: bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,"
-                        "car1.body.z)")
+                        "car1.body.z and car 1's running-safety and comfort indices "
+                        "car1.wheelset*.Q_over_P,car1.wheelset*.unloading,"
+                        "car1.wheelset*.lateral_force,car1.body.sperling_z,"
+                        "car1.body.sperling_y,car1.body.comfort)")
     p.add_argument("--grid", type=int, default=201, metavar="N",
                    help="GPDEE grid nodes per channel (also the extreme-value grid)")
     p.add_argument("--pdf-every", type=int, default=10, metavar="K",

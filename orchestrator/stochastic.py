@@ -57,6 +57,7 @@ from pdem.points import mc_points, point_set
 from pdem.study import DriverConfig, DriverReport, SampleFailureError, run_samples, \
     weighted_moments
 
+from . import indices
 from .engines import make_engine
 from .interface import irregularity_model
 from .layout import time_grid
@@ -68,6 +69,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "DEFAULT_CHANNELS",
+    "DEFAULT_INDEX_CHANNELS",
     "EUROCODE_LIMITS",
     "StochasticSettings",
     "StochasticOutcome",
@@ -84,6 +86,11 @@ __all__ = [
 DEFAULT_CHANNELS: tuple[str, ...] = ("bridge.span1.mid.az", "bridge.span1.mid.z",
                                      "car1.body.az", "car1.body.z")
 
+#: The running-safety and comfort indices of car 1 analysed by default (:mod:`orchestrator.indices`).
+DEFAULT_INDEX_CHANNELS: tuple[str, ...] = (
+    "car1.wheelset*.Q_over_P", "car1.wheelset*.unloading", "car1.wheelset*.lateral_force",
+    "car1.body.sperling_z", "car1.body.sperling_y", "car1.body.comfort")
+
 #: Channel pattern → ((label, limit), ...) in the channel's unit.
 EUROCODE_LIMITS: dict[str, tuple[tuple[str, float], ...]] = {
     "bridge.span*.mid.az": (("EN 1990 A2.4.4.2.1 ballasted deck", 3.5),
@@ -94,12 +101,14 @@ EUROCODE_LIMITS: dict[str, tuple[tuple[str, float], ...]] = {
 }
 
 
-def channel_limits(name: str) -> tuple[tuple[str, float], ...]:
-    """Eurocode limits applying to a channel (empty if none)."""
+def channel_limits(name: str, study: Study | None = None) -> tuple[tuple[str, float], ...]:
+    """Limits applying to a channel (empty if none): :data:`EUROCODE_LIMITS`, then the
+    indices' (:func:`orchestrator.indices.index_limits`; the lateral force's needs ``study``)."""
     for pattern, limits in EUROCODE_LIMITS.items():
         if fnmatchcase(name, pattern):
             return limits
-    return ()
+    context = indices.IndexContext.from_study(study) if study is not None else None
+    return indices.index_limits(name, context)
 
 
 @dataclass(frozen=True)
@@ -130,7 +139,8 @@ class StochasticSettings:
         stored on one fixed grid by a mass-conserving cell-average remap.
     densities : tuple of str, optional
         Channel names or patterns whose density is solved with the GPDEE (the others get their
-        moments and extreme values only); default: every channel.
+        moments and extreme values only); default: every channel except the derived indices
+        (:mod:`orchestrator.indices`), which get a density only when named here.
     batch_size : int, optional
         Samples per task; default 1 for the co-simulation, and for the monolithic engine
         ``min(50, ceil(n / workers))`` so that every worker gets work.
@@ -138,7 +148,7 @@ class StochasticSettings:
         FMU directory for the co-simulation (default: the study's, then the build cache).
     """
 
-    channels: tuple[str, ...] = DEFAULT_CHANNELS
+    channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
     n_grid: int = 201
     margin: float = 0.1
     limiter: str = "superbee"
@@ -201,10 +211,12 @@ class TrainBridgeModel:
     Parameters
     ----------
     study : Study
-        Its ``output.channels`` must include ``channels``.
+        Its ``output.channels`` must include ``indices.engine_channels(channels)``.
     engine : str
         ``"cosim"`` or ``"monolithic"``.
     channels : sequence of str
+        Recorded channels and derived indices (:mod:`orchestrator.indices`, computed from the
+        recorded histories after each run).
     fmu_dir : str, optional
     """
 
@@ -212,6 +224,9 @@ class TrainBridgeModel:
                  fmu_dir: str | None = None):
         self.study = study
         self.channels = list(channels)
+        self.engine_channels = indices.engine_channels(self.channels)
+        self.derived = [c for c in self.channels if indices.is_index(c)]
+        self.index_context = indices.IndexContext.from_study(study) if self.derived else None
         self.irregularity = irregularity_model(study)
         options = {"fmu_dir": fmu_dir} if engine == "cosim" else {}
         self.engine = make_engine(study, engine, **options)
@@ -219,7 +234,14 @@ class TrainBridgeModel:
     def __call__(self, point: np.ndarray) -> dict[str, np.ndarray]:
         """Histories of one sample: dict name → ndarray (n_steps,)."""
         result = self.engine.run(self.irregularity.sample(point))
-        return {c: result.channels[c] for c in self.channels}
+        return self._select(result.channels)
+
+    def _select(self, recorded: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The stochastic channels from the recorded ones, the derived indices computed."""
+        out = {c: recorded[c] for c in self.channels if c in recorded}
+        if self.derived:
+            out.update(indices.compute_indices(self.derived, recorded, self.index_context))
+        return out
 
     def close(self) -> None:
         close = getattr(self.engine, "close", None)
@@ -233,7 +255,7 @@ class BatchedTrainBridgeModel(TrainBridgeModel):
     def run_batch(self, points: np.ndarray) -> dict[str, np.ndarray]:
         """Histories of many samples: dict name → ndarray (n, n_steps)."""
         samples = [self.irregularity.sample(p) for p in np.asarray(points)]
-        return self.engine.run_batch(samples, channels=self.channels)
+        return self._select(self.engine.run_batch(samples, channels=self.engine_channels))
 
 
 @dataclass(frozen=True)
@@ -259,7 +281,7 @@ class TrainBridgeFactory:
 
 
 def _resolve_channels(study: Study, patterns: Sequence[str]) -> list[str]:
-    catalogue = list(channel_catalogue(study.train.n_cars, study.bridge.n_spans))
+    catalogue = list(_catalogue(study))
     names: list[str] = []
     for pattern in patterns:
         hits = [n for n in catalogue if fnmatchcase(n, pattern)]
@@ -268,6 +290,12 @@ def _resolve_channels(study: Study, patterns: Sequence[str]) -> list[str]:
                                          f"and bridge (e.g. {catalogue[0]!r}, 'car1.body.az')")
         names += [n for n in hits if n not in names]
     return names
+
+
+def _catalogue(study: Study) -> dict:
+    """Recorded and derived channels of a study, name → ChannelSpec."""
+    return {**channel_catalogue(study.train.n_cars, study.bridge.n_spans),
+            **indices.index_catalogue(study.train.n_cars)}
 
 
 def _flatten(data: Mapping, prefix: str = "") -> dict[str, object]:
@@ -324,7 +352,8 @@ def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
                          "is 'none': a stochastic study needs a random irregularity "
                          "(vertical, alignment, cross-level or all)")
     names = _resolve_channels(study, settings.channels)
-    study = study.with_overrides({"output.channels": names, "engine.name": engine})
+    study = study.with_overrides({"output.channels": indices.engine_channels(names),
+                                  "engine.name": engine})
     return study, engine, names
 
 
@@ -343,7 +372,7 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     if path.exists() and not overwrite:
         _check_existing(path, study, meta, points)
     grid = time_grid(study)
-    catalogue = channel_catalogue(study.train.n_cars, study.bridge.n_spans)
+    catalogue = _catalogue(study)
     writer = ResultWriter(path, study_toml=study.toml_text, engine=engine,
                           coupling=study.coupling.name if engine == "cosim" else "monolithic",
                           time=grid.times, front_position=grid.front_positions,
@@ -381,7 +410,8 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
         t1 = time.perf_counter()
         _write_statistics(writer, method, names, grid.times, grid.front_positions,
                           probabilities, settings,
-                          workers=int(workers) if scheduler is None else 1)
+                          workers=int(workers) if scheduler is None else 1,
+                          limits={n: channel_limits(n, study) for n in names})
         outcome.statistics_wall_time = time.perf_counter() - t1
         writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
     finally:
@@ -395,7 +425,8 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
 
 def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
                         front: np.ndarray, probabilities: np.ndarray, method: str,
-                        settings: StochasticSettings) -> tuple[dict, dict]:
+                        settings: StochasticSettings,
+                        limits: Sequence[tuple[str, float]] | None = None) -> tuple[dict, dict]:
     """Moments, GPDEE density (PDEM) and extreme value of one channel.
 
     Parameters
@@ -403,6 +434,8 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
     values : ndarray, shape (n_samples, n_steps)
     times, front : ndarray, shape (n_steps,)
     probabilities : ndarray, shape (n_samples,)
+    limits : sequence of (str, float), optional
+        Default :func:`channel_limits` of ``name``.
 
     Returns
     -------
@@ -418,8 +451,10 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
     mean, std = weighted_moments(values, probabilities)
     stats = {"mean": mean, "std": std}
     attrs: dict = {}
-    wants_density = settings.densities is None or any(
-        fnmatchcase(name, pattern) for pattern in settings.densities)
+    if settings.densities is None:
+        wants_density = not indices.is_index(name)
+    else:
+        wants_density = any(fnmatchcase(name, pattern) for pattern in settings.densities)
     if method == "pdem" and wants_density:
         t0 = time.perf_counter()
         offset = mean if settings.center else np.zeros_like(mean)
@@ -436,8 +471,9 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
         stats.update(pdf=pdf, pdf_grid=grid, pdf_time=times[keep],
                      pdf_front_position=front[keep], pdf_absorbed=dens.absorbed[keep],
                      pdf_mean=dens.mean + offset, pdf_std=dens.std)
-    maxima = np.abs(values).max(axis=1)
-    lim = np.array([v for _, v in channel_limits(name)], dtype=float)
+    maxima = indices.peak_over_passage(name, values)
+    limits = channel_limits(name) if limits is None else limits
+    lim = np.array([v for _, v in limits], dtype=float)
     ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
                        limiter=settings.limiter)
     stats.update({
@@ -489,8 +525,13 @@ def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
 
 def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
                       times: np.ndarray, front: np.ndarray, probabilities: np.ndarray,
-                      settings: StochasticSettings, workers: int = 1) -> None:
-    """Statistics of every channel, one channel per worker process when ``workers > 1``."""
+                      settings: StochasticSettings, workers: int = 1,
+                      limits: Mapping[str, Sequence[tuple[str, float]]] | None = None) -> None:
+    """Statistics of every channel, one channel per worker process when ``workers > 1``.
+
+    ``limits``: channel name → its limits (default :func:`channel_limits` of the name)."""
+    limits = {n: (channel_limits(n) if limits is None or n not in limits else tuple(limits[n]))
+              for n in names}
     def store(name: str, stats: dict, attrs: dict) -> None:
         if "gpdee_seconds" in attrs:
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
@@ -499,7 +540,7 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
         writer.set_attrs(f"channels/{name}/extreme",
                          **{key: attrs[key] for key in ("mean", "std", "absorbed")})
         writer.set_attrs(f"channels/{name}/extreme/limits",
-                         labels=";".join(label for label, _ in channel_limits(name)))
+                         labels=";".join(label for label, _ in limits[name]))
         if "gpdee_seconds" in attrs:
             writer.set_attrs(f"channels/{name}/pdf", gpdee_seconds=attrs["gpdee_seconds"])
         writer.flush()
@@ -509,14 +550,14 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
     if n_proc <= 1:
         for name in names:
             store(name, *_channel_statistics(name, writer.read(f"channels/{name}/samples"),
-                                             *args))
+                                             *args, limits[name]))
         return
     import concurrent.futures as cf
     import multiprocessing
 
     with cf.ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn")) as ex:
         futures = {ex.submit(_channel_statistics, name,
-                             writer.read(f"channels/{name}/samples"), *args): name
+                             writer.read(f"channels/{name}/samples"), *args, limits[name]): name
                    for name in names}
         for fut in cf.as_completed(futures):
             store(futures[fut], *fut.result())

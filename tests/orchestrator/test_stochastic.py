@@ -67,7 +67,13 @@ def test_pdem_file_contents(pdem_file):
         assert pts.shape == (N, 20) and np.all((pts >= 0) & (pts < 1))
         assert prob.sum() == pytest.approx(1.0, abs=1e-12)
         assert f["done"][()].all()
-        assert sorted(f["channels"]) == sorted(stochastic.DEFAULT_CHANNELS)
+        indices = [f"car1.wheelset{k}.{q}" for k in range(1, 5)
+                   for q in ("Q_over_P", "unloading", "lateral_force")] + [
+            f"car1.body.{q}" for q in ("sperling_z", "sperling_y", "comfort")]
+        assert sorted(f["channels"]) == sorted(stochastic.DEFAULT_CHANNELS + tuple(indices))
+        for name in indices:  # the default study writes every index with its exceedance
+            ev = f[f"channels/{name}/extreme"]
+            assert ev["limits"].size >= 1 and ev["exceedance"].shape == ev["limits"].shape
         for name in stochastic.DEFAULT_CHANNELS:
             g = f[f"channels/{name}"]
             x = g["samples"][()]
