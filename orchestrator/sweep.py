@@ -34,12 +34,20 @@ from .study import IRREGULARITY_CASES, Study, StudyError
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["SWEEP_CHANNELS", "run_sweep", "parse_speeds", "critical_speeds", "SweepOutcome",
+__all__ = ["SWEEP_CHANNELS", "SWEEP_INDICES", "run_sweep", "index_exceedance", "parse_speeds", "critical_speeds", "SweepOutcome",
            "plot_sweep"]
 
 #: Channels of the sweep: the paper's Fig. 7 (car body), Fig. 9 (deflection), Fig. 10 (deck acc.).
 SWEEP_CHANNELS: tuple[str, ...] = ("car1.body.az", "bridge.span1.mid.z", "bridge.span1.mid.az")
 _FIG8_CHANNEL = "car1.body.az"
+
+#: Index → the car-1 channels it is taken over (the worst of the four wheelsets for the running-
+#: safety indices): the sweep reports ``P(max over them and the passage > limit)`` per speed.
+SWEEP_INDICES: dict[str, tuple[str, ...]] = {
+    **{q: tuple(f"car1.wheelset{k}.{q}" for k in range(1, 5))
+       for q in ("Q_over_P", "unloading", "lateral_force")},
+    **{q: (f"car1.body.{q}",) for q in ("sperling_z", "sperling_y", "comfort")},
+}
 
 
 def parse_speeds(text: str) -> list[float]:
@@ -103,6 +111,34 @@ class SweepOutcome:
     computed: int = 0  # samples computed by this call (0 when every study was already done)
 
 
+def index_exceedance(f, channels: Sequence[str], n_grid: int = 201) -> dict:
+    """Exceedance probabilities of one index over several channels, from an open result file.
+
+    The extreme value ``W = max_k max_t X_k`` over the channels (e.g. the four wheelsets of a
+    car) is one more functional of the sample; its density is that of its equivalent
+    extreme-value process (:func:`pdem.gpdee.extreme_value`), as for a single channel.
+
+    Returns
+    -------
+    dict
+        ``labels``, ``limits`` (the first channel's), ``exceedance`` (list per limit),
+        ``mean_of_max`` and ``std_of_max`` (probability-weighted moments of ``W``).
+    """
+    from pdem.gpdee import extreme_value
+    from pdem.study import weighted_moments
+
+    p = f["probabilities"][()]
+    maxima = np.max([f[f"channels/{c}/extreme/maxima"][()] for c in channels], axis=0)
+    first = f[f"channels/{channels[0]}/extreme/limits"]
+    limits = [float(v) for v in first[()]]
+    labels = [s for s in str(first.attrs.get("labels", "")).split(";") if s]
+    ev = extreme_value(maxima, p, n_grid=n_grid)
+    mean, std = weighted_moments(maxima[:, None], p)
+    return {"labels": labels, "limits": limits,
+            "exceedance": [float(ev.exceedance(v)) for v in limits],
+            "mean_of_max": float(mean[0]), "std_of_max": float(std[0])}
+
+
 def _study_file(out_dir: Path, case: str, speed: float) -> Path:
     return out_dir / f"{case}_{speed:g}kmh.h5"
 
@@ -120,6 +156,10 @@ def _summarise(path: Path, channels: Sequence[str]) -> dict:
             maxima = f[f"channels/{name}/extreme/maxima"][()]
             mean, std = weighted_moments(maxima[:, None], p)
             out[name] = {"mean_of_max": float(mean[0]), "std_of_max": float(std[0])}
+        indices = {q: index_exceedance(f, chans) for q, chans in SWEEP_INDICES.items()
+                   if all(f"channels/{c}/extreme" in f for c in chans)}
+        if indices:
+            out["indices"] = indices
         g = f[f"channels/{_FIG8_CHANNEL}"]
         if "pdf" in g:
             out["fig8"] = {"grid": g["pdf_grid"][()], "front": g["pdf_front_position"][()],
@@ -156,8 +196,9 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     json_path, figures : optional
         Where to write the summary JSON and the figures.
     settings : StochasticSettings, optional
-        Default: :data:`SWEEP_CHANNELS`, the GPDEE solved for the car-body acceleration only
-        (the Fig. 8 density); the other channels need only their maxima.
+        Default: :data:`SWEEP_CHANNELS` and the car-1 indices of :data:`SWEEP_INDICES`, the
+        GPDEE solved for the car-body acceleration only (the Fig. 8 density); the other channels
+        need only their maxima.
 
     Returns
     -------
@@ -173,8 +214,9 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
                                         f"got {case!r}")
     if not speeds:
         raise StudyError("--speeds", "must name at least one speed")
-    settings = settings or StochasticSettings(channels=SWEEP_CHANNELS,
-                                              densities=(_FIG8_CHANNEL,))
+    settings = settings or StochasticSettings(
+        channels=SWEEP_CHANNELS + tuple(c for chans in SWEEP_INDICES.values() for c in chans),
+        densities=(_FIG8_CHANNEL,))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -187,6 +229,7 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     computed = 0
     for case in cases:
         per_case = {name: {"mean_of_max": [], "std_of_max": []} for name in settings.channels}
+        per_index: dict = {}
         for v in speeds:
             st = study.with_overrides({"train.speed_kmh": v, "track.irregularity": case})
             path = _study_file(out, case, v)
@@ -202,7 +245,15 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
             files[f"{case}@{v:g}"] = str(path)
             if "fig8" in summary:
                 fig8[(case, v)] = summary["fig8"]
+            for q, row in summary.get("indices", {}).items():
+                entry = per_index.setdefault(q, {"labels": row["labels"],
+                                                 "limits": row["limits"], "exceedance": [],
+                                                 "mean_of_max": [], "std_of_max": []})
+                for key in ("exceedance", "mean_of_max", "std_of_max"):
+                    entry[key].append(row[key])
         results["cases"][case] = per_case
+        if per_index:
+            results.setdefault("indices", {})[case] = per_index
     outcome = SweepOutcome(results=results, files=files, wall_time=time.perf_counter() - t0,
                            computed=computed)
     if json_path is not None:
@@ -212,7 +263,79 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
         outcome.json_path = jp
     if figures is not None:
         outcome.figures = plot_sweep(results, fig8, figures, study)
+        outcome.figures += plot_index_sweep(results, figures)
     return outcome
+
+
+_INDEX_TITLES = {
+    "Q_over_P": "car 1, worst wheelset: derailment quotient Q/P",
+    "unloading": "car 1, worst wheelset: wheel unloading ΔP/P",
+    "lateral_force": "car 1, worst wheelset: wheelset lateral force ΣY",
+    "sperling_z": "car 1 body: Sperling index W_z, vertical",
+    "sperling_y": "car 1 body: Sperling index W_z, lateral",
+    "comfort": "car 1 body: EN 12299 comfort index N",
+}
+
+
+def plot_index_sweep(results: dict, out_dir: str | Path) -> list[Path]:
+    """One figure per index against speed: (a) the mean and mean + 2 std of its maximum over
+    the passage with the limits marked, (b) the probability of exceeding each limit, per
+    irregularity case (colour and marker) and limit (line style)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    speeds = np.array(results["speeds_kmh"])
+    per_case = results.get("indices", {})
+    names = list(dict.fromkeys(q for rows in per_case.values() for q in rows))
+    markers, styles = "osD^v<>", ("-", "--", ":", "-.")
+    written = []
+    for q in names:
+        scale, unit = (1e-3, " [kN]") if q == "lateral_force" else (1.0, " [–]")
+        fig, (am, ax) = plt.subplots(1, 2, figsize=(11, 5.6), constrained_layout=True)
+        limits_drawn = False
+        for c, (case, rows) in enumerate(per_case.items()):
+            if q not in rows:
+                continue
+            row = rows[q]
+            mk = markers[c % len(markers)]
+            mean, std = np.array(row["mean_of_max"]), np.array(row["std_of_max"])
+            am.plot(speeds, scale * mean, color=f"C{c}", marker=mk, ms=4, lw=1.1,
+                    label=f"{case}: mean")
+            am.plot(speeds, scale * (mean + 2 * std), color=f"C{c}", marker=mk, ms=3, lw=0.8,
+                    ls="--", mfc="none", label=f"{case}: mean + 2 std")
+            if not limits_drawn:
+                for j, (label, limit) in enumerate(zip(row["labels"], row["limits"])):
+                    am.axhline(scale * limit, color="tab:red", ls=styles[j % len(styles)],
+                               lw=0.9, label=f"limit {scale * limit:g} ({label})")
+                limits_drawn = True
+            pe = np.array(row["exceedance"])  # (n_speeds, n_limits)
+            for j, (label, limit) in enumerate(zip(row["labels"], row["limits"])):
+                ax.plot(speeds, pe[:, j], color=f"C{c}", marker=mk,
+                        ls=styles[j % len(styles)], ms=4, lw=1.1,
+                        label=f"{case}: > {scale * limit:g}")
+        am.set_xlabel("train speed [km/h]")
+        am.set_ylabel(f"maximum over the passage{unit}")
+        am.set_ylim(bottom=0)
+        am.grid(alpha=0.3)
+        am.set_title("(a) maximum over the passage", fontsize=10)
+        am.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+        ax.set_xlabel("train speed [km/h]")
+        ax.set_ylabel("probability of exceedance over the passage")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+        ax.set_title("(b) probability of exceeding each limit", fontsize=10)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+        fig.suptitle(f"{_INDEX_TITLES.get(q, q)}: {results['n_points']} "
+                     f"{results['point_set']} points per study")
+        path = out / f"sweep_{q}_exceedance.png"
+        fig.savefig(path, dpi=150)
+        plt.close(fig)
+        written.append(path)
+    return written
 
 
 def _fastest(speeds: dict, n: int = 3):

@@ -58,7 +58,24 @@ def test_sweep_summary_equals_direct_runs_and_resumes(tmp_path):
     assert got["mean_of_max"][1] == pytest.approx(mean, rel=1e-9)
     assert got["std_of_max"][1] == pytest.approx(std, rel=1e-6)
     assert {p.name for p in outcome.figures} >= {"fig7_car_body_acceleration.png",
-                                                 "fig8_car_body_density_midspan.png"}
+                                                 "fig8_car_body_density_midspan.png",
+                                                 "sweep_Q_over_P_exceedance.png",
+                                                 "sweep_comfort_exceedance.png"}
+    # the index summary: the worst wheelset's extreme value, recomputed from the stored maxima
+    import h5py
+
+    from pdem.gpdee import extreme_value
+    from orchestrator.sweep import SWEEP_INDICES
+
+    with h5py.File(outcome.files["vertical@300"], "r") as f:
+        p = f["probabilities"][()]
+        worst = np.max([f[f"channels/{c}/extreme/maxima"][()]
+                        for c in SWEEP_INDICES["unloading"]], axis=0)
+    row = data["indices"]["vertical"]["unloading"]
+    assert row["limits"] == [0.6]
+    assert row["exceedance"][1] == [pytest.approx(extreme_value(worst, p, n_grid=201)
+                                                  .exceedance(0.6), abs=1e-12)]
+    assert set(data["indices"]["vertical"]) == set(SWEEP_INDICES)
     # resume: the study files are complete, nothing is recomputed, the summary is the same
     assert outcome.computed == 10
     again = run_sweep(study, **kw)
