@@ -24,7 +24,7 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "add_study_arguments", "st
 
 #: Modules that register subcommands (in ``--help`` order).
 COMMAND_MODULES: list[str] = ["orchestrator.cli_core", "orchestrator.cli_stochastic",
-                              "orchestrator.cli_sweep"]
+                              "orchestrator.cli_sweep", "orchestrator.cli_export"]
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -34,7 +34,24 @@ class InputError(ValueError):
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    pass
+    """Examples kept as written; each default shown once: appended only when the help text
+    does not state it already and there is one (not ``None``, not a switch's ``False``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text.lower() or action.default in (None, False, argparse.SUPPRESS) \
+                or action.option_strings == [] or isinstance(action, argparse._VersionAction):
+            return text
+        return super()._get_help_string(action)
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("trainbridge")
+    except metadata.PackageNotFoundError:
+        return "unknown"
 
 
 def add_study_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                "Every subcommand has --help with an example.",
         formatter_class=_Formatter)
     parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    parser.add_argument("--version", action="version", version=f"trainbridge {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
