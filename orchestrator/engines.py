@@ -21,6 +21,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,7 @@ ENGINES: dict[str, str] = {
 }
 
 
-def engine_class(name: str):
+def engine_class(name: str) -> type:
     """The engine class registered as ``name``."""
     try:
         target = ENGINES[name]
@@ -96,7 +97,7 @@ def engine_class(name: str):
         raise
 
 
-def make_engine(study, name: str | None = None, **options):
+def make_engine(study: Any, name: str | None = None, **options: Any) -> Any:
     """Instantiate the engine ``name`` (default ``study.engine.name``) for ``study``."""
     return engine_class(name or study.engine.name)(study, **options)
 

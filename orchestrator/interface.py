@@ -20,11 +20,16 @@ Array layouts used by the co-simulation (rows are the fields y, θ, z):
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .layout import TimeGrid, TrainLayout
 from .study import Study
+
+if TYPE_CHECKING:
+    from pdem.irregularity import IrregularityModel, TrackIrregularity
 
 logger = logging.getLogger(__name__)
 
@@ -34,7 +39,7 @@ __all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample", "O
 OFF_TRACK_X = -1.0e4
 
 
-def irregularity_model(study: Study):
+def irregularity_model(study: Study) -> IrregularityModel | None:
     """The SHF irregularity model of a study's track settings, or ``None`` for a smooth rail.
 
     Returns
@@ -55,7 +60,9 @@ def irregularity_model(study: Study):
     return model
 
 
-def irregularity_sample(study: Study, seed: int | None = None, point=None):
+def irregularity_sample(study: Study, seed: int | None = None,
+                        point: np.ndarray | Sequence[float] | None = None
+                        ) -> TrackIrregularity | None:
     """One irregularity sample of a study (``None`` for a smooth rail).
 
     Parameters

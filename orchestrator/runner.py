@@ -7,6 +7,7 @@ same work can be scripted.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +31,8 @@ class RunOutcome:
 
 
 def run_once(study: Study, *, out: str | Path, seed: int | None = None,
-             plot_dir: str | Path | None = None, progress=None,
+             plot_dir: str | Path | None = None,
+             progress: Callable[[int], None] | None = None,
              fmu_dir: str | Path | None = None) -> RunOutcome:
     """One deterministic run of a study (smooth rail or one irregularity sample), written to HDF5.
 

@@ -49,6 +49,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fnmatch import fnmatchcase
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -565,7 +566,7 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
 
 def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_name: str = "gp",
              seed: int | None = None, engine: str | None = None, workers: int = 1,
-             scheduler=None, figures: str | Path | None = None,
+             scheduler: Any = None, figures: str | Path | None = None,
              settings: StochasticSettings | None = None, overwrite: bool = False,
              progress: bool = True) -> StochasticOutcome:
     """The PDEM analysis: representative points → engine runs → GPDEE per channel.
@@ -625,7 +626,7 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_na
 
 
 def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int = 0,
-            engine: str | None = None, workers: int = 1, scheduler=None,
+            engine: str | None = None, workers: int = 1, scheduler: Any = None,
             figures: str | Path | None = None, settings: StochasticSettings | None = None,
             overwrite: bool = False, progress: bool = True) -> StochasticOutcome:
     """Monte Carlo with the same model: independent uniform points, probabilities ``1/n``.
