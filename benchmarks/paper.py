@@ -129,8 +129,16 @@ def main(argv=None) -> int:
                         help="also the paper's sweep: 4 cases x 13 speeds x 300 points")
     parser.add_argument("--cosim", action="store_true",
                         help="also the PDEM-300 study on the co-simulation engine (cost)")
+    parser.add_argument("--replot-sweeps", action="store_true",
+                        help="only redraw Figs. 7, 9 and 10 of every sweep from the summaries "
+                             "already in --figures (sweep_*.json and --json's "
+                             "sweep_vertical_gp40); computes nothing")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    if args.replot_sweeps:
+        for path in replot_sweeps(Path(args.figures), Path(args.json)):
+            print(f"wrote {path}")
+        return 0
 
     from orchestrator.figures import plot_stochastic
     from orchestrator.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
@@ -213,6 +221,27 @@ def main(argv=None) -> int:
     Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
     print(f"wrote {args.json}")
     return 0
+
+
+def replot_sweeps(figs: Path, numbers: Path) -> list[Path]:
+    """Figs. 7, 9 and 10 of each sweep whose summary is stored, into ``figs/<sweep name>/``.
+
+    Fig. 8 needs the densities of the study files and is not redrawn.
+    """
+    from orchestrator.study import load_study
+    from orchestrator.sweep import plot_sweep
+
+    summaries = {p.stem: json.loads(p.read_text()) for p in sorted(figs.glob("sweep_*.json"))}
+    if numbers.is_file():
+        stored = json.loads(numbers.read_text())
+        for key in ("sweep_vertical_gp40", "sweep_full_gp300"):
+            if key in stored and key not in summaries:
+                summaries[key] = stored[key]
+    study = load_study()
+    written: list[Path] = []
+    for stem, results in summaries.items():
+        written += plot_sweep(results, {}, figs / stem, study)
+    return written
 
 
 def _plot_convergence(conv: dict, path: Path) -> None:

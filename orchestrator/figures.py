@@ -26,11 +26,41 @@ logger = logging.getLogger(__name__)
 __all__ = ["plot_stochastic", "slice_positions"]
 
 _LABELS = {"az": "vertical acceleration", "z": "vertical deflection", "ay": "lateral acceleration",
-           "y": "lateral displacement", "roll": "roll", "Fz": "wheel load"}
+           "y": "lateral displacement", "roll": "roll", "Fz": "wheel load",
+           "Fy": "lateral wheelset force", "Mx": "wheelset roll moment",
+           "Q_over_P": "derailment quotient Q/P", "unloading": "wheel unloading ΔP/P",
+           "lateral_force": "wheelset lateral force ΣY", "sperling_z": "Sperling W_z (vertical)",
+           "sperling_y": "Sperling W_z (lateral)", "comfort": "EN 12299 comfort index N"}
+
+#: SI unit → (factor, unit shown): the units a bridge engineer reads (mm, kN).
+_DISPLAY = {"m": (1e3, "mm"), "N": (1e-3, "kN"), "N*m": (1e-3, "kN*m"), "1": (1.0, "–")}
 
 
 def _unit(unit: str) -> str:
     return unit.replace("^2", "²").replace("*", "·")
+
+
+def display_unit(unit: str) -> tuple[float, str]:
+    """Factor and label of the unit a channel is plotted in: metres as mm, newtons as kN."""
+    factor, shown = _DISPLAY.get(unit, (1.0, unit))
+    return factor, _unit(shown)
+
+
+def _density_unit(unit: str) -> str:
+    return "1" if unit == "–" else f"1/{unit}" if " " not in unit and "/" not in unit \
+        else f"1/({unit})"
+
+
+def _support(grid: np.ndarray, pdf: np.ndarray, fraction: float = 1e-3,
+             pad: float = 0.15) -> tuple[float, float]:
+    """Range of ``grid`` where ``pdf`` (any row) exceeds ``fraction`` of its peak, padded."""
+    rows = np.atleast_2d(pdf)
+    keep = np.flatnonzero((rows > fraction * rows.max(axis=1, keepdims=True)).any(axis=0))
+    if keep.size == 0:
+        return float(grid[0]), float(grid[-1])
+    lo, hi = float(grid[keep[0]]), float(grid[keep[-1]])
+    span = (hi - lo) or (float(grid[-1] - grid[0]) or 1.0)
+    return max(float(grid[0]), lo - pad * span), min(float(grid[-1]), hi + pad * span)
 
 
 def _title(name: str, description: str) -> str:
@@ -105,6 +135,7 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     from pdem.gpdee import weighted_kde
 
@@ -118,7 +149,8 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         if "mean" not in ch:
             logger.warning("%s: channel %s has no statistics yet; skipped", path, name)
             continue
-        unit = _unit(ch["unit"])
+        scale, unit = display_unit(ch["unit"])
+        dunit = _density_unit(unit)
         qty = _LABELS.get(name.rsplit(".", 1)[-1], "response")
         ylab = f"{qty} [{unit}]"
         other = ref["channels"].get(name) if ref is not None else None
@@ -131,37 +163,47 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         rows = 2 if has_pdf else 1
         if has_pdf:
             xpos = ch["pdf_front_position"]
-            grid = ch["pdf_grid"]
-            pdf = ch["pdf"]
+            grid = scale * ch["pdf_grid"]
+            pdf = ch["pdf"] / scale
             # the initial delta (1/Δx at t = 0) would flatten everything else: cap the scale
             cap = float(np.percentile(pdf[pdf > 0], 99.5)) if np.any(pdf > 0) else 1.0
             ax = fig.add_subplot(rows, 2, 1, projection="3d")
-            X, Y = np.meshgrid(xpos, grid, indexing="ij")
-            ax.plot_surface(X, Y, np.minimum(pdf, cap), cmap="viridis", vmin=0.0, vmax=cap,
-                            linewidth=0, antialiased=True, rcount=150, ccount=100)
-            ax.set_xlabel("train-front position [m]")
-            ax.set_ylabel(ylab)
-            ax.set_zlabel(f"PDF [1/({unit})]")
-            ax.set_title(f"(a) probability density (capped at {cap:.3g})")
+            lo, hi = _support(grid, pdf[1:] if pdf.shape[0] > 1 else pdf)
+            inside = (grid >= lo) & (grid <= hi)
+            X, Y = np.meshgrid(xpos, grid[inside], indexing="ij")
+            ax.plot_surface(X, Y, np.minimum(pdf[:, inside], cap), cmap="viridis", vmin=0.0,
+                            vmax=cap, linewidth=0, antialiased=True, rcount=150, ccount=100)
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+                axis.set_major_locator(MaxNLocator(4))
+            ax.tick_params(labelsize=7, pad=1)
+            ax.set_xlabel("train-front position [m]", fontsize=8, labelpad=4)
+            ax.set_ylabel(ylab, fontsize=8, labelpad=6)
+            ax.set_zlabel(f"PDF [{dunit}]", fontsize=8, labelpad=6)
+            ax.set_title(f"(a) probability density (capped at {cap:.3g} {dunit})")
             ax = fig.add_subplot(rows, 2, 2)
             levels = np.linspace(0.0, cap, 16)
             cs = ax.contourf(xpos, grid, pdf.T, levels=levels, cmap="viridis", extend="max")
-            fig.colorbar(cs, ax=ax, label=f"PDF [1/({unit})]")
-            ax.plot(front, ch["mean"], "w-", lw=0.8, label="mean")
+            cbar = fig.colorbar(cs, ax=ax, label=f"PDF [{dunit}]")
+            cbar.locator = MaxNLocator(6)
+            cbar.update_ticks()
+            # thin and semi-transparent: the density it runs through stays visible
+            ax.plot(front, scale * ch["mean"], color="tab:red", ls="--", lw=0.5, alpha=0.55,
+                    label="mean")
+            ax.set_ylim(lo, hi)
             ax.set_xlabel("train-front position [m]")
             ax.set_ylabel(ylab)
             ax.set_title("(b) contours of the density")
-            ax.legend(loc="upper right", fontsize=8)
+            ax.legend(loc="lower right", fontsize=8, framealpha=0.6)
         for k, (key, title) in enumerate((("mean", "(c) mean"), ("std", "(d) standard deviation"))):
             ax = fig.add_subplot(rows, 2, (2 if has_pdf else 0) + k + 1)
-            ax.plot(front, ch[key], "b-", lw=1.0, label=label_a)
+            ax.plot(front, scale * ch[key], "b-", lw=1.0, label=label_a)
             if other is not None and key in other:
-                ax.plot(ref["front"], other[key], "r--", lw=1.0, label="MCS")
+                ax.plot(ref["front"], scale * other[key], "r--", lw=1.0, label="MCS")
             ax.set_xlabel("train-front position [m]")
             ax.set_ylabel(f"{key} of {qty} [{unit}]")
             ax.set_title(title)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=8, loc="best", framealpha=0.8)
         fig.suptitle(_title(name, ch["description"]))
         p = out / f"{tag}_density.png"
         fig.savefig(p, dpi=150)
@@ -172,20 +214,23 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         if has_pdf and ch.get("samples") is not None:
             pos = slice_positions(front, bridge_length=data["bridge_length"]) \
                 if slices is None else np.asarray(slices, dtype=float)
-            fig, axes = plt.subplots(1, len(pos), figsize=(3.2 * len(pos), 3.4),
+            fig, axes = plt.subplots(1, len(pos), figsize=(3.2 * len(pos), 3.6),
                                      constrained_layout=True, squeeze=False)
             for ax, xp in zip(axes[0], pos):
                 k = int(np.argmin(np.abs(xpos - xp)))
                 step = int(np.argmin(np.abs(front - xpos[k])))
                 ax.plot(grid, pdf[k], "b-", lw=1.2, label="PDEM (GPDEE)")
-                kde = weighted_kde(ch["samples"][:, step], data["probabilities"], grid)
+                kde = weighted_kde(scale * ch["samples"][:, step], data["probabilities"], grid)
                 ax.plot(grid, kde, "k:", lw=1.0, label="weighted KDE of samples")
+                ax.set_xlim(*_support(grid, np.vstack([pdf[k], kde])))
+                ax.xaxis.set_major_locator(MaxNLocator(4))
                 ax.set_title(f"front at {xpos[k]:.1f} m (t = {ch['pdf_time'][k]:.2f} s)",
                              fontsize=9)
                 ax.set_xlabel(ylab)
                 ax.grid(alpha=0.3)
-            axes[0][0].set_ylabel(f"PDF [1/({unit})]")
-            axes[0][0].legend(fontsize=7)
+            axes[0][0].set_ylabel(f"PDF [{dunit}]")
+            fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside lower center",
+                       ncol=2, fontsize=8)
             fig.suptitle(f"{name}: densities at chosen instants")
             p = out / f"{tag}_pdf_slices.png"
             fig.savefig(p, dpi=150)
@@ -195,24 +240,30 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         # --- extreme value ------------------------------------------------------------------
         ev = ch.get("extreme")
         if ev is not None:
-            fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
-            ax.plot(ev["grid"], ev["pdf"], "b-", lw=1.2, label=f"{label_a} extreme-value PDF")
+            from .indices import peak_over_passage
+
+            fig, ax = plt.subplots(figsize=(7, 4.8), constrained_layout=True)
+            ax.plot(scale * ev["grid"], ev["pdf"] / scale, "b-", lw=1.2,
+                    label=f"{label_a} extreme-value PDF")
             lines = []
             for (lab, lim, pe, ps) in zip(ev["labels"], ev["limits"], ev["exceedance"],
                                           ev["exceedance_samples"]):
-                ax.axvline(lim, color="r", ls="--", lw=0.9)
-                ax.text(lim, ax.get_ylim()[1] * 0.95, f" {lim:g}", color="r", va="top",
-                        fontsize=8)
-                lines.append(f"P(max > {lim:g} {unit}) = {pe:.3g}  [{lab}]")
-            if lines:
-                ax.text(0.98, 0.75, "\n".join(lines), transform=ax.transAxes, ha="right",
-                        va="top", fontsize=7.5,
-                        bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.7"})
-            ax.set_xlabel(f"max over the passage of |{qty}| [{unit}]")
-            ax.set_ylabel(f"PDF [1/({unit})]")
+                ax.axvline(scale * lim, color="r", ls="--", lw=0.9)
+                ax.text(scale * lim, 0.97, f"{scale * lim:g} ", color="r", va="top",
+                        ha="right", fontsize=8, transform=ax.get_xaxis_transform())
+                shown = f"{scale * lim:g}" + ("" if unit == "–" else f" {unit}")
+                lines.append(f"P(max > {shown}) = {pe:.3g}  [{lab}]")
+            if lines:  # under the axes: never on the data
+                fig.text(0.01, 0.0, "\n".join(lines), ha="left", va="bottom", fontsize=7.5)
+                fig.get_layout_engine().set(rect=(0, 0.035 * (len(lines) + 1), 1,
+                                                  1 - 0.035 * (len(lines) + 1)))
+            one_sided = peak_over_passage(name, np.array([[-1.0]]))[0] < 0
+            what = qty if one_sided else f"|{qty}|"
+            ax.set_xlabel(f"max over the passage of {what} [{unit}]")
+            ax.set_ylabel(f"PDF [{dunit}]")
             ax.set_title(f"{name}: extreme value over the passage")
             ax.grid(alpha=0.3)
-            ax.legend(loc="upper left", fontsize=8)
+            ax.legend(loc="best", fontsize=8)
             p = out / f"{tag}_extreme.png"
             fig.savefig(p, dpi=150)
             plt.close(fig)

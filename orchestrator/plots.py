@@ -41,6 +41,10 @@ def _unit_label(unit: str) -> str:
     return unit.replace("^2", "²").replace("*", "·")
 
 
+#: SI unit → (factor, unit shown): displacements in mm, forces in kN.
+_DISPLAY = {"m": (1e3, "mm"), "N": (1e-3, "kN"), "N*m": (1e-3, "kN*m")}
+
+
 def plot_run(result, out_dir: str | Path, *, bridge_length: float, n_spans: int,
              sample: int = 0, prefix: str = "") -> list[Path]:
     """Write the time-history figures of one run.
@@ -86,18 +90,21 @@ def plot_run(result, out_dir: str | Path, *, bridge_length: float, n_spans: int,
         names = [n for p in patterns for n in _expand(p, n_spans) if n in channels]
         if not names:
             continue
-        fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.5), constrained_layout=True)
+        fig, axes = plt.subplots(2, 1, figsize=(8.0, 7.0), layout="constrained")
         by_unit: dict[str, list[str]] = {}
         for n in names:
             by_unit.setdefault(units[n], []).append(n)
         unit = next(iter(by_unit))
         shown = by_unit[unit]
+        factor, shown_unit = _DISPLAY.get(unit, (1.0, unit))
+        styles = ("-", "--", "-.", ":")
         for ax, (abscissa, xlabel) in zip(axes, ((time, "time t [s]"),
                                                  (front, "train-front position x [m]"))):
-            for n in shown:
-                ax.plot(abscissa, channels[n], lw=0.9, label=n)
+            for j, n in enumerate(shown):
+                ax.plot(abscissa, factor * channels[n], lw=0.9, ls=styles[j % len(styles)],
+                        label=n)
             ax.set_xlabel(xlabel)
-            ax.set_ylabel(f"{_QUANTITY.get(unit, 'value')} [{_unit_label(unit)}]")
+            ax.set_ylabel(f"{_QUANTITY.get(unit, 'value')} [{_unit_label(shown_unit)}]")
             ax.grid(True, lw=0.3, alpha=0.6)
             ax.set_xlim(abscissa[0], abscissa[-1])
         pos_ax = axes[1]
@@ -106,8 +113,9 @@ def plot_run(result, out_dir: str | Path, *, bridge_length: float, n_spans: int,
         for j in range(n_spans + 1):
             pos_ax.axvline(j * span, color="0.45", lw=0.6, ls="--")
         axes[0].set_title(title)
-        axes[0].legend(fontsize=7, ncol=min(4, len(shown)), loc="upper right")
-        pos_ax.legend(fontsize=7, ncol=min(4, len(shown) + 1), loc="upper right")
+        # one legend, under the axes: never on the data
+        fig.legend(*pos_ax.get_legend_handles_labels(), loc="outside lower center", fontsize=7,
+                   ncol=min(5, len(shown) + 1))
         path = out / f"{prefix}{key}.png"
         fig.savefig(path, dpi=150)
         plt.close(fig)

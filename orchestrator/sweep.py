@@ -363,17 +363,24 @@ def plot_sweep(results: dict, fig8: dict, out_dir: str | Path, study: Study) -> 
                                      "mm"),
               "bridge.span1.mid.az": ("fig10_midspan_acceleration",
                                       "span-1 mid-span vertical acceleration", "m/s²")}
+    #: case → (marker, line style, marker size): distinguishable where curves coincide (the
+    #: cross-level curve lies under the alignment curve in Fig. 7)
+    look = {"vertical": ("o", "-", 6), "cross-level": ("s", "--", 8),
+            "alignment": ("^", ":", 5), "all": ("D", "-.", 4)}
     written = []
     for name, (stem, title, unit) in labels.items():
         if not any(name in per for per in results["cases"].values()):
             continue
         scale = 1e3 if unit == "mm" else 1.0
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
-        for case, per in results["cases"].items():
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), sharex=True)
+        for c, (case, per) in enumerate(results["cases"].items()):
             if name not in per:
                 continue
-            axes[0].plot(speeds, scale * np.array(per[name]["mean_of_max"]), "o-", label=case)
-            axes[1].plot(speeds, scale * np.array(per[name]["std_of_max"]), "o-", label=case)
+            mk, ls, ms = look.get(case, ("o", "-", 5))
+            style = dict(color=f"C{c}", marker=mk, ls=ls, ms=ms, lw=1.2, mfc="none", mew=1.2,
+                         label=case)
+            axes[0].plot(speeds, scale * np.array(per[name]["mean_of_max"]), **style)
+            axes[1].plot(speeds, scale * np.array(per[name]["std_of_max"]), **style)
         for ax, what in zip(axes, ("mean", "standard deviation")):
             for i, v in _fastest(crit["resonance_kmh"]):
                 if speeds.min() <= v <= speeds.max():
@@ -388,10 +395,11 @@ def plot_sweep(results: dict, fig8: dict, out_dir: str | Path, study: Study) -> 
             ax.set_xlabel("train speed [km/h]")
             ax.set_ylabel(f"{what} of max |response| [{unit}]")
             ax.grid(alpha=0.3)
-        axes[0].legend(title="irregularity")
         fig.suptitle(f"{title}: maximum over the passage, {results['n_points']} "
                      f"{results['point_set']} points (f₁ = {crit['f1_hz']:.2f} Hz)")
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.08, 1, 1))
+        fig.legend(*axes[0].get_legend_handles_labels(), title="irregularity",
+                   loc="lower center", ncol=4, fontsize=8, title_fontsize=8)
         path = out / f"{stem}.png"
         fig.savefig(path, dpi=150)
         plt.close(fig)
