@@ -229,3 +229,27 @@ def test_pdem_writes_indices_with_exceedance(tmp_path):
             np.testing.assert_array_equal(g["extreme/limits"][()], lims)
             np.testing.assert_allclose(g["extreme/exceedance_samples"][()],
                                        [prob @ (x.max(axis=1) > v) for v in lims])
+
+
+def test_cosim_model_computes_the_indices_like_the_monolithic_one(fmu_dir, tmp_path):
+    """The stochastic model computes the indices from either engine's histories; the engines
+    agree to 0.2 % of peak (README, ``tests/orchestrator/test_cosim.py``), and so must they."""
+    from orchestrator.stochastic import StochasticSettings, TrainBridgeFactory, _prepare
+    from orchestrator.study import load_study
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    study = load_study(cfg, {"track.irregularity": "all"})
+    names = ("car1.body.az", "car1.wheelset1.Q_over_P", "car1.wheelset1.unloading",
+             "car1.wheelset2.lateral_force", "car1.body.sperling_y", "car1.body.comfort")
+    out = {}
+    for engine in ("monolithic", "cosim"):
+        st, eng, resolved = _prepare(study, engine, StochasticSettings(channels=names))
+        model = TrainBridgeFactory(st, eng, tuple(resolved), str(fmu_dir))()
+        try:
+            out[engine] = model(np.random.default_rng(2).random(model.irregularity.n_dim))
+        finally:
+            model.close()
+    for name in names:
+        a, b = out["cosim"][name], out["monolithic"][name]
+        assert np.abs(a - b).max() <= 2e-3 * np.abs(b).max(), name
