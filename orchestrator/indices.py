@@ -60,7 +60,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from fnmatch import fnmatchcase
 
 import numpy as np
 
@@ -512,8 +511,3 @@ def peak_over_passage(name: str, values: np.ndarray) -> np.ndarray:
     if parsed is not None and parsed[3] in _ONE_SIDED:
         return values.max(axis=1)
     return np.abs(values).max(axis=1)
-
-
-def matches_index(pattern: str, n_cars: int) -> list[str]:
-    """Derived channel names of ``n_cars`` cars matching an ``fnmatch`` pattern."""
-    return [n for n in index_catalogue(n_cars) if fnmatchcase(n, pattern)]
