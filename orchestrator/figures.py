@@ -184,11 +184,10 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
             levels = np.linspace(0.0, cap, 16)
             cs = ax.contourf(xpos, grid, pdf.T, levels=levels, cmap="viridis", extend="max")
             cbar = fig.colorbar(cs, ax=ax, label=f"PDF [{dunit}]")
-            cbar.locator = MaxNLocator(6)
-            cbar.update_ticks()
+            cbar.set_ticks([v for v in MaxNLocator(5).tick_values(0.0, cap) if v <= cap])
             # thin and semi-transparent: the density it runs through stays visible
-            ax.plot(front, scale * ch["mean"], color="tab:red", ls="--", lw=0.5, alpha=0.55,
-                    label="mean")
+            ax.plot(front, scale * ch["mean"], color="white", ls=(0, (4, 3)), lw=0.7,
+                    alpha=0.7, label="mean")
             ax.set_ylim(lo, hi)
             ax.set_xlabel("train-front position [m]")
             ax.set_ylabel(ylab)
