@@ -60,10 +60,10 @@ def _cmd_info(args) -> int:
           f"{st['span_length']} m spans, irregularity {st['irregularity']} ({st['psd']})")
     print(f"samples {info['done']} of {info['n_samples']} done, {info['n_steps']} steps "
           f"({info['duration_s']:.3f} s)")
-    print("wall time: " + ", ".join(f"{k.replace('_wall_time', '').replace('_', ' ')} "
-                                    f"{info[k]:.1f} s" for k in
-                                    ("wall_time", "samples_wall_time", "statistics_wall_time")
-                                    if info[k] == info[k]))
+    parts = (("total", "wall_time"), ("samples", "samples_wall_time"),
+             ("statistics", "statistics_wall_time"))
+    print("wall time: " + ", ".join(f"{label} {info[key]:.1f} s" for label, key in parts
+                                    if info[key] == info[key]))
     width = max((len(n) for n in info["channels"]), default=7)
     print(f"{len(info['channels'])} channels:")
     for name, ch in info["channels"].items():
