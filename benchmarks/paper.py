@@ -207,7 +207,7 @@ def main(argv=None) -> int:
         with h5py.File(r.path, "r") as f, h5py.File(pdem.path, "r") as g:
             out["cost"] = {"cosim_samples_s": float(f.attrs["samples_wall_time"]),
                            "monolithic_samples_s": float(g.attrs["samples_wall_time"])}
-        out["cosim_vs_monolithic"] = compare_results(r.path, pdem.path)
+        out["cosim_vs_monolithic"] = compare_results(r.path, pdem.path, allow_same_method=True)
 
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")

@@ -80,6 +80,22 @@ def _cmd_mcs(args) -> int:
     return _run_stochastic(args, "mcs")
 
 
+def _cmd_pem(args) -> int:
+    from .pem import run_pem
+
+    if not str(args.out).endswith((".h5", ".hdf5")):
+        raise InputError(f"--out must be an HDF5 file name ending in .h5, got {args.out}")
+    study = _study(args)
+    channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
+        if args.channels else None
+    outcome = run_pem(study, out=args.out, n_wavenumbers=args.wavenumbers, channels=channels,
+                      progress=not args.quiet)
+    print(f"pem: {outcome.n_wavenumbers} wavenumbers per field, {outcome.n_columns} columns "
+          f"in {outcome.wall_time:.1f} s")
+    print(f"wrote {outcome.path}")
+    return 0
+
+
 def _cmd_compare(args) -> int:
     from .results import ResultFileError
     from .stochastic import compare_results
@@ -92,11 +108,15 @@ def _cmd_compare(args) -> int:
     except ResultFileError as exc:
         raise InputError(str(exc)) from None
     width = max(len(n) for n in summary["channels"])
+    print(f"{summary['result_method']} {args.pdem} against {summary['reference_method']} "
+          f"{args.mcs}: max over the passage of |result - reference|, in % of the "
+          "reference's peak")
     print(f"{'channel':<{width}}  {'mean dev.':>10}  {'std dev.':>10}")
     for name, row in summary["channels"].items():
         print(f"{name:<{width}}  {row['mean_deviation']:>10.3%}  {row['std_deviation']:>10.3%}")
-    print(f"wall time: PDEM {summary['wall_time_pdem']:.1f} s, MCS {summary['wall_time_mcs']:.1f}"
-          f" s, ratio MCS/PDEM {summary['wall_time_ratio']:.2f}")
+    ra, rb = summary["result_method"], summary["reference_method"]
+    print(f"wall time: {ra} {summary['wall_time_pdem']:.1f} s, {rb} "
+          f"{summary['wall_time_mcs']:.1f} s, ratio {rb}/{ra} {summary['wall_time_ratio']:.2f}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2))
@@ -194,10 +214,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                "  trainbridge pdem --config study.toml --scheduler tcp://10.0.0.5:8786 "
                "--out cluster.h5")
     _add_run_arguments(p)
-    p.add_argument("--points", type=int, default=300, metavar="N",
-                   help="number of representative points")
-    p.add_argument("--point-set", default="gp", choices=sorted(POINT_SETS),
-                   help="point set (gp: the paper's)")
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="number of representative points (default: 300; theta: 2 N_total + 1)")
+    p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
+                   help="point set (default: gp, the paper's, for representation = 'shf'; "
+                        "theta, the random-function points, for 'random-function')")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of randomised point sets (sobol, gf, mc)")
     p.set_defaults(func=_cmd_pdem)
@@ -218,15 +239,45 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_mcs)
 
     p = sub.add_parser(
-        "compare", help="deviations of mean and std curves between PDEM and MCS, and cost",
+        "pem", help="exact mean and std by pseudo-excitation (the reference for compare)",
+        formatter_class=_Formatter,
+        description="Pseudo-excitation method: the model is linear in the irregularity, so the "
+                    "mean is the smooth-rail run and Var y(t) = sum_k G(W_k) dW |y_k(t)|^2, "
+                    "y_k the response to the pseudo-irregularity Phi(x) exp(i W_k x) (cosine and "
+                    "sine as two columns of one monolithic batch; uniform midpoints on the band; "
+                    "independent fields add). Writes the pdem layout with mean and std per "
+                    "channel and method = 'pem'.",
+        epilog="Examples:\n"
+               "  trainbridge pem --out results/pem.h5\n"
+               "  trainbridge pem --wavenumbers 300 --speed 300 --out pem300.h5\n"
+               "  trainbridge compare results/pdem.h5 results/pem.h5")
+    add_study_arguments(p)
+    p.add_argument("--wavenumbers", type=int, default=None, metavar="N",
+                   help="wavenumbers per field (default: the study's [track] wavenumbers)")
+    p.add_argument("--speed", type=float, default=None, metavar="KMH",
+                   help="train speed [km/h] (default: the study's, 240)")
+    p.add_argument("--irregularity", choices=[c for c in IRREGULARITY_CASES if c != "none"],
+                   default=None, help="rail irregularity case (default: the study's, vertical)")
+    p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
+    p.add_argument("--channels", default=None, metavar="LIST",
+                   help="comma-separated channel names or patterns (default: "
+                        "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,car1.body.z)")
+    p.add_argument("--out", required=True, metavar="FILE.h5", help="result file (replaced)")
+    p.set_defaults(func=_cmd_pem, fmu_dir=None)
+
+    p = sub.add_parser(
+        "compare", help="deviations of mean and std curves of a result from a reference",
         formatter_class=_Formatter,
         description="For every channel in both files: max_t |a - b| / max_t |b| of the mean and "
-                    "of the std curve (b = the MCS file, the reference), and the wall-time "
-                    "ratio MCS/PDEM (root attribute wall_time).",
-        epilog="Example:\n  trainbridge compare results/pdem.h5 results/mcs.h5 "
-               "--json results/compare.json")
-    p.add_argument("pdem", metavar="PDEM.h5")
-    p.add_argument("mcs", metavar="MCS.h5")
+                    "of the std curve (b = REFERENCE: a pem file for the exact moments, or an "
+                    "mcs file), and the wall-time ratio reference/result (root attribute "
+                    "wall_time). Refused (exit 2): files of different studies (the differing "
+                    "setting is named; the irregularity's representation, the engine and the "
+                    "recorded channels may differ) and two files of the same method.",
+        epilog="Examples:\n  trainbridge compare results/pdem.h5 results/pem.h5\n"
+               "  trainbridge compare results/pdem.h5 results/mcs.h5 --json results/compare.json")
+    p.add_argument("pdem", metavar="RESULT.h5")
+    p.add_argument("mcs", metavar="REFERENCE.h5")
     p.add_argument("--json", default=None, metavar="FILE", help="also write the table as JSON")
     p.set_defaults(func=_cmd_compare)
 

@@ -28,18 +28,23 @@ from .study import Study
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample", "OFF_TRACK_X"]
+__all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample",
+           "fixed_frequency_model", "OFF_TRACK_X"]
 
 #: Position given to unused bridge contact slots: far before the bridge, on rigid ground [m].
 OFF_TRACK_X = -1.0e4
 
 
 def irregularity_model(study: Study):
-    """The SHF irregularity model of a study's track settings, or ``None`` for a smooth rail.
+    """The irregularity model of a study's track settings, or ``None`` for a smooth rail.
+
+    ``[track] representation = "shf"`` gives the paper's SHF model (``n_components`` random
+    frequencies per field); ``"random-function"`` the fixed-frequency representation on
+    ``wavenumbers`` uniform midpoints (:class:`pdem.random_function.RandomFunctionModel`).
 
     Returns
     -------
-    pdem.irregularity.IrregularityModel or None
+    pdem.irregularity.IrregularityModel or pdem.random_function.RandomFunctionModel or None
     """
     tk = study.track
     if not tk.fields:
@@ -52,7 +57,34 @@ def irregularity_model(study: Study):
         partition=tk.partition, placement=tk.placement, c=tk.modulation_c,
         transition_length=tk.transition_length, bridge_length=study.bridge.length)
     model.check_time_step(study.train.speed_m_s, study.run.dt)
+    if tk.representation == "random-function":
+        from pdem.random_function import RandomFunctionModel
+
+        return RandomFunctionModel(model, tk.wavenumbers)
     return model
+
+
+def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
+    """The fixed-frequency model of a study (whatever its representation), for PEM.
+
+    Parameters
+    ----------
+    n_wavenumbers : int, optional
+        Default ``[track] wavenumbers``.
+
+    Returns
+    -------
+    pdem.random_function.RandomFunctionModel or None
+        ``None`` for a smooth rail.
+    """
+    from pdem.random_function import RandomFunctionModel
+
+    model = irregularity_model(study)
+    if model is None:
+        return None
+    base = getattr(model, "base", model)
+    return RandomFunctionModel(base, study.track.wavenumbers if n_wavenumbers is None
+                               else int(n_wavenumbers))
 
 
 def irregularity_sample(study: Study, seed: int | None = None, point=None):

@@ -93,6 +93,10 @@ class MonolithicEngine:
     """
 
     name = "monolithic"
+    #: Every term of the equations above is linear in ``(r, v r', v² r'')`` with matrices that do
+    #: not depend on the sample (wheels never leave the rail, linear suspensions and contact):
+    #: what ``trainbridge pem`` relies on, and checks by superposition on every run.
+    linear_in_irregularity = True
 
     def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024,
                  **_ignored):

@@ -208,6 +208,13 @@ class ResultWriter:
             self._replace(f"channels/{name}/{key}", np.asarray(values))
         self._file.flush()
 
+    def write_array(self, key: str, values: np.ndarray) -> None:
+        """A root-level dataset ``key`` (replaced if present), e.g. PEM's ``wavenumbers``."""
+        if key in ("time", "front_position", "done", "channels"):
+            raise ValueError(f"{key!r} is part of every result file's layout")
+        self._replace(key, np.asarray(values))
+        self._file.flush()
+
     def set_attrs(self, path: str = "/", **attrs: object) -> None:
         """Set attributes of the root (default) or of the group or dataset at ``path``."""
         node = self._file[path]

@@ -77,6 +77,8 @@ __all__ = [
     "run_pdem",
     "run_mcs",
     "compare_results",
+    "comparison_refusal",
+    "COMPARABLE_KEYS",
     "channel_limits",
 ]
 
@@ -522,7 +524,39 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
             store(futures[fut], *fut.result())
 
 
-def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_name: str = "gp",
+#: Point sets a random-function study accepts (its coordinates must avoid 0: they are normal CDFs).
+RANDOM_FUNCTION_POINT_SETS = ("theta", "mc", "sobol")
+
+
+def _pdem_points(model, n_points, point_set_name, seed):
+    """Points and probabilities of a PDEM run (``theta``: the random-function points)."""
+    rf = getattr(model, "representation", "shf") == "random-function"
+    name = point_set_name or ("theta" if rf else "gp")
+    if rf and name not in RANDOM_FUNCTION_POINT_SETS:
+        raise StudyError("--point-set", f"{name!r} does not apply to track.representation = "
+                                        f"'random-function' (use one of "
+                                        f"{list(RANDOM_FUNCTION_POINT_SETS)})")
+    if name == "theta":
+        if not rf:
+            raise StudyError("--point-set", "'theta' needs track.representation = "
+                                            "'random-function'")
+        n = model.exact_points if n_points is None else n_points
+        if isinstance(n, bool) or int(n) != n or n < 2:
+            raise StudyError("--points", f"must be an integer >= 2, got {n!r}")
+        points, prob = model.theta_points(int(n))
+        return name, points, prob
+    n = 300 if n_points is None else n_points
+    if isinstance(n, bool) or int(n) != n or n < 2:
+        raise StudyError("--points", f"must be an integer >= 2, got {n!r}")
+    try:
+        points, prob = point_set(name, int(n), model.n_dim, rng=seed)
+    except ValueError as exc:
+        raise StudyError("--point-set", str(exc)) from None
+    return name, points, prob
+
+
+def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
+             point_set_name: str | None = None,
              seed: int | None = None, engine: str | None = None, workers: int = 1,
              scheduler=None, figures: str | Path | None = None,
              settings: StochasticSettings | None = None, overwrite: bool = False,
@@ -535,10 +569,13 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_na
         Its track irregularity must be random; the point dimension is that of its SHF model.
     out : str or Path
         Result file (``.h5``); an existing compatible file is resumed.
-    n_points : int
-        Number of representative points (the paper: 300).
-    point_set_name : str
-        A name of :data:`pdem.points.POINT_SETS` (``"gp"``: the paper's set).
+    n_points : int, optional
+        Number of representative points; default 300 (the paper), and ``2 N_total + 1`` for
+        the ``theta`` points.
+    point_set_name : str, optional
+        A name of :data:`pdem.points.POINT_SETS` (``"gp"``: the paper's set, the default of
+        the SHF representation) or ``"theta"`` (the random-function points, the default of
+        ``track.representation = "random-function"``).
     seed : int, optional
         Seed of randomised point sets (sobol, gf, mc); unused by gp and rank-gp.
     engine : {"cosim", "monolithic"}, optional
@@ -567,16 +604,11 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_na
     SampleFailureError
         Some samples failed (the others are written; a rerun retries the failed ones).
     """
-    if isinstance(n_points, bool) or int(n_points) != n_points or n_points < 2:
-        raise StudyError("--points", f"must be an integer >= 2, got {n_points!r}")
     model = irregularity_model(study)
     if model is None:
         raise StudyError("track.irregularity", "is 'none': PDEM needs a random irregularity")
-    try:
-        points, prob = point_set(point_set_name, int(n_points), model.n_dim, rng=seed)
-    except ValueError as exc:
-        raise StudyError("--point-set", str(exc)) from None
-    meta = {"method": "pdem", "point_set": point_set_name, "n_samples": int(n_points),
+    point_set_name, points, prob = _pdem_points(model, n_points, point_set_name, seed)
+    meta = {"method": "pdem", "point_set": point_set_name, "n_samples": int(points.shape[0]),
             "point_seed": -1 if seed is None else int(seed)}
     return _run(study, "pdem", points, prob, meta, engine=engine, workers=workers,
                 scheduler=scheduler, out=out, figures=figures, settings=settings,
@@ -624,22 +656,71 @@ def _relative_deviation(a: np.ndarray, b: np.ndarray) -> float:
     return dev / scale if scale > 0 else (0.0 if dev == 0 else math.inf)
 
 
-def compare_results(pdem_path: str | Path, mcs_path: str | Path) -> dict:
-    """Deviations of the mean and std curves of two result files, and their cost ratio.
+#: Study keys that may differ between a result and its reference: how the random field is
+#: discretised and sampled, which engine ran it, what was recorded. Any other difference means
+#: two different physical studies.
+COMPARABLE_KEYS: tuple[str, ...] = ("engine.*", "output.*", "coupling.*", "track.seed",
+                                    "track.representation", "track.n_components",
+                                    "track.partition", "track.placement", "track.wavenumbers")
+
+
+def comparison_refusal(result_path: str | Path, reference_path: str | Path,
+                       allow_same_method: bool = False) -> str | None:
+    """Why two result files cannot be compared, or ``None``.
+
+    Refused: files of different studies (the first differing settings are named; the keys of
+    :data:`COMPARABLE_KEYS` may differ), and, unless ``allow_same_method``, two files of the
+    same method (a PDEM file is no reference for another PDEM file).
+    """
+    import h5py
+
+    with h5py.File(result_path, "r") as fa, h5py.File(reference_path, "r") as fb:
+        ma, mb = str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run"))
+        ta, tb = str(fa.attrs.get("study", "")), str(fb.attrs.get("study", ""))
+    try:
+        da, db = _flatten(tomllib.loads(ta)), _flatten(tomllib.loads(tb))
+    except tomllib.TOMLDecodeError:
+        return "a file's study attribute is not TOML: compare files written by trainbridge"
+    keys = sorted(k for k in set(da) | set(db) if da.get(k) != db.get(k)
+                  and not any(fnmatchcase(k, p) for p in COMPARABLE_KEYS))
+    if keys:
+        shown = ", ".join(f"{k} = {da.get(k)!r} in {result_path}, {db.get(k)!r} in "
+                          f"{reference_path}" for k in keys[:4])
+        return f"the files are of different studies: {shown}"
+    if ma == mb and not allow_same_method:
+        return (f"both files are {ma!r} results: compare a result with a reference of another "
+                "method (pem for exact moments, or mcs)")
+    return None
+
+
+def compare_results(pdem_path: str | Path, mcs_path: str | Path,
+                    allow_same_method: bool = False) -> dict:
+    """Deviations of the mean and std curves of a result from a reference, and their cost ratio.
 
     For each channel present in both files with ``mean`` and ``std``:
     ``mean_deviation = max_t |mean_a − mean_b| / max_t |mean_b|`` (``b`` = the second file,
-    the reference) and the same for ``std``. The time grids must be equal.
+    the reference: ``pem``, ``mcs`` or ``pdem``) and the same for ``std``. The files must be of
+    one study and, unless ``allow_same_method`` (e.g. one method on two engines), of two
+    methods (:func:`comparison_refusal`).
 
     Returns
     -------
     dict
-        ``{"pdem": str, "mcs": str, "channels": {name: {"mean_deviation": float,
-        "std_deviation": float}}, "wall_time_pdem": float, "wall_time_mcs": float,
-        "wall_time_ratio": float}`` (ratio = MCS / PDEM).
+        ``{"pdem": str, "mcs": str, "result_method": str, "reference_method": str,
+        "channels": {name: {"mean_deviation": float, "std_deviation": float}},
+        "wall_time_pdem": float, "wall_time_mcs": float, "wall_time_ratio": float}``
+        (``pdem``/``mcs`` name the result and the reference; ratio = reference / result).
+
+    Raises
+    ------
+    ResultFileError
+        The comparison means nothing (the message says why).
     """
     import h5py
 
+    reason = comparison_refusal(pdem_path, mcs_path, allow_same_method)
+    if reason is not None:
+        raise ResultFileError(f"cannot compare {pdem_path} with {mcs_path}: {reason}")
     with h5py.File(pdem_path, "r") as fa, h5py.File(mcs_path, "r") as fb:
         ta, tb = fa["time"][()], fb["time"][()]
         if ta.shape != tb.shape or not np.allclose(ta, tb, rtol=0, atol=1e-12):
@@ -660,6 +741,8 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path) -> dict:
             }
         wa = float(fa.attrs.get("wall_time", float("nan")))
         wb = float(fb.attrs.get("wall_time", float("nan")))
-    return {"pdem": str(pdem_path), "mcs": str(mcs_path), "channels": channels,
+        methods = (str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run")))
+    return {"pdem": str(pdem_path), "mcs": str(mcs_path), "result_method": methods[0],
+            "reference_method": methods[1], "channels": channels,
             "wall_time_pdem": wa, "wall_time_mcs": wb,
             "wall_time_ratio": wb / wa if wa > 0 else float("nan")}

@@ -58,6 +58,8 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "all": ("alignment", "cross_level", "vertical"),
 }
 PSD_NAMES = ("german-low", "german-high")
+#: ``[track] representation``: the paper's SHF, or the fixed-frequency random-function one.
+REPRESENTATIONS = ("shf", "random-function")
 #: At least this many time steps per period of the shortest excited wavelength (model.md).
 STEPS_PER_SHORTEST_PERIOD = 20
 MAX_SPEED_KMH = 600.0
@@ -164,6 +166,8 @@ class TrackConfig:
     modulation_c: float
     transition_length: float
     seed: int
+    representation: str = "shf"
+    wavenumbers: int = 150
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -512,6 +516,9 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         transition_length=_number(tk, "transition_length", "track", low=0.0, high=10000.0,
                                   low_open=False),
         seed=_number(tk, "seed", "track", low=0, high=2**63 - 1, low_open=False, integer=True),
+        representation=_choice(tk, "representation", "track", REPRESENTATIONS),
+        wavenumbers=_number(tk, "wavenumbers", "track", low=1, high=100000, low_open=False,
+                            integer=True),
     )
     if track.wavelength_max <= track.wavelength_min:
         raise StudyError("track.wavelength_max",

@@ -227,8 +227,12 @@ def test_pool_of_two_workers_equals_in_process(pdem_file, study_file, tmp_path):
 
 
 def test_compare_self_and_known_perturbation(pdem_file, study_file, tmp_path, capsys):
+    same = tmp_path / "same.h5"
+    shutil.copy(pdem_file, same)
+    with h5py.File(same, "r+") as f:
+        f.attrs["method"] = "mcs"
     report = tmp_path / "self.json"
-    assert main(["compare", str(pdem_file), str(pdem_file), "--json", str(report)]) == 0
+    assert main(["compare", str(pdem_file), str(same), "--json", str(report)]) == 0
     data = json.loads(report.read_text())
     for row in data["channels"].values():
         assert row == {"mean_deviation": 0.0, "std_deviation": 0.0}
@@ -240,6 +244,7 @@ def test_compare_self_and_known_perturbation(pdem_file, study_file, tmp_path, ca
     other = tmp_path / "perturbed.h5"
     shutil.copy(pdem_file, other)
     with h5py.File(other, "r+") as f:
+        f.attrs["method"] = "pem"
         for name in f["channels"]:
             f[f"channels/{name}/mean"][...] *= 1 + e
             f[f"channels/{name}/std"][...] += c
