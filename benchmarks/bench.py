@@ -26,6 +26,10 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     with the monolithic engine, which shares the physics (so the rates that set the GPDEE's
     sub-step count).
 
+``pem_seconds``
+    Wall time of ``trainbridge pem`` on the default study (``[track] wavenumbers`` per field, all
+    pseudo-excitations in one monolithic batch, file written). Target ≤ 120 s on 2 cores.
+
 ``speedup_2_workers``
     Wall time of 8 co-simulation samples of the default study with 1 worker (in-process) ÷ with
     2 (spawn pool through :func:`pdem.study.run_samples`, pool start-up included). Target ≥ 1.7.
@@ -222,12 +226,30 @@ def monolithic_us_per_step(fmu_dir=None, batch: int = 300,
             "monolithic_batch": batch, "monolithic_steps": n_steps}
 
 
+def pem_seconds(fmu_dir=None) -> dict:
+    """Wall time of ``trainbridge pem`` on the default study (its ``[track] wavenumbers``, the
+    four default channels, file written), target ≤ 120 s on 2 cores."""
+    import tempfile
+
+    from orchestrator.pem import run_pem
+    from orchestrator.study import load_study
+
+    study = load_study()
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        outcome = run_pem(study, out=Path(tmp) / "pem.h5", progress=False)
+        wall = time.perf_counter() - t0
+    return {"pem_seconds": wall, "pem_wavenumbers": outcome.n_wavenumbers,
+            "pem_columns": outcome.n_columns}
+
+
 #: Measurement name → function(fmu_dir) → dict of results (merged into the JSON).
 MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "cosim_us_per_step": cosim_us_per_step,
     "monolithic_us_per_step": monolithic_us_per_step,
     "gpdee_fraction": gpdee_fraction,
     "speedup_2_workers": speedup_2_workers,
+    "pem_seconds": pem_seconds,
 }
 
 

@@ -60,7 +60,7 @@ def irregularity_model(study: Study):
     if tk.representation == "random-function":
         from pdem.random_function import RandomFunctionModel
 
-        return RandomFunctionModel(model, tk.wavenumbers)
+        return RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
     return model
 
 
@@ -84,7 +84,7 @@ def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
         return None
     base = getattr(model, "base", model)
     return RandomFunctionModel(base, study.track.wavenumbers if n_wavenumbers is None
-                               else int(n_wavenumbers))
+                               else int(n_wavenumbers), study.track.wavenumber_spacing)
 
 
 def irregularity_sample(study: Study, seed: int | None = None, point=None):

@@ -8,14 +8,15 @@ by superposition), so for the modulated field ``Φ(x) r(x)`` with one-sided PSD 
 
 with ``ỹ_f,k`` the response to the pseudo-irregularity ``Φ(x) e^{iΩ_k x}`` in field ``f`` seen by
 every wheelset at its own position (the lags between wheels come with the positions). The
-quadrature is uniform midpoints in Ω on the band (:func:`pdem.random_function.midpoint_wavenumbers`);
+quadrature is midpoints uniform in ln Ω (default) or in Ω on the band (``[track]
+wavenumber_spacing``, :func:`pdem.random_function.midpoint_wavenumbers`);
 independent fields add their variances. All ``2 N n_fields + 2`` columns (cosine and sine of each
 wavenumber, the smooth rail and one superposition probe) are integrated together by the
 monolithic engine (:func:`pdem.random_function.pseudo_excitation_moments`).
 
 File (``docs/results.md``): the layout of ``pdem`` / ``mcs`` files, with root attribute
-``method = "pem"``, ``n_wavenumbers``, ``quadrature = "midpoint-omega"``; one "sample", the
-smooth-rail run (no ``points`` or ``probabilities``: there are none); ``channels/<name>/mean``,
+``method = "pem"``, ``n_wavenumbers``, ``quadrature`` (``"midpoint-log"`` or
+``"midpoint-omega"``); one "sample", the smooth-rail run (no ``points`` or ``probabilities``: there are none); ``channels/<name>/mean``,
 ``std`` and ``variance_by_field`` ``(n_fields, n_steps)`` (attribute ``fields``); ``wavenumbers``
 and ``wavenumber_weights`` ``(N,)`` [rad/m].
 """
@@ -178,7 +179,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     grid = time_grid(study)
     catalogue = channel_catalogue(study.train.n_cars, study.bridge.n_spans)
     meta = {"method": "pem", "point_set": "none", "n_samples": 1, "point_seed": -1,
-            "n_wavenumbers": model.n_wavenumbers, "quadrature": "midpoint-omega",
+            "n_wavenumbers": model.n_wavenumbers, "quadrature": f"midpoint-{model.spacing}",
             "samples_wall_time": wall, "statistics_wall_time": 0.0}
     writer = ResultWriter(path, study_toml=study.toml_text, engine="monolithic",
                           coupling="monolithic", time=grid.times,

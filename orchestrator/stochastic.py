@@ -661,7 +661,8 @@ def _relative_deviation(a: np.ndarray, b: np.ndarray) -> float:
 #: two different physical studies.
 COMPARABLE_KEYS: tuple[str, ...] = ("engine.*", "output.*", "coupling.*", "track.seed",
                                     "track.representation", "track.n_components",
-                                    "track.partition", "track.placement", "track.wavenumbers")
+                                    "track.partition", "track.placement", "track.wavenumbers",
+                                    "track.wavenumber_spacing")
 
 
 def comparison_refusal(result_path: str | Path, reference_path: str | Path,

@@ -168,6 +168,7 @@ class TrackConfig:
     seed: int
     representation: str = "shf"
     wavenumbers: int = 150
+    wavenumber_spacing: str = "log"
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -519,6 +520,8 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         representation=_choice(tk, "representation", "track", REPRESENTATIONS),
         wavenumbers=_number(tk, "wavenumbers", "track", low=1, high=100000, low_open=False,
                             integer=True),
+        wavenumber_spacing=_choice(tk, "wavenumber_spacing", "track",
+                                   ("log-linear", "log", "omega")),
     )
     if track.wavelength_max <= track.wavelength_min:
         raise StudyError("track.wavelength_max",

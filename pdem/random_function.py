@@ -55,34 +55,72 @@ __all__ = [
     "theta_grid",
     "pseudo_excitation_moments",
     "PERMUTATION_SEED",
+    "SPACINGS",
 ]
 
 #: Seed of the fixed permutation ``n_k`` (chosen once, not tuned: any seed gives kurtosis ≈ 3).
 PERMUTATION_SEED = 20160
 
 
-def midpoint_wavenumbers(band: Sequence[float], n: int) -> tuple[NDArray, NDArray]:
-    """Uniform midpoint quadrature in Ω on a band.
+#: Wavenumber spacings of :func:`midpoint_wavenumbers`.
+SPACINGS = ("omega", "log", "log-linear")
+
+
+def midpoint_wavenumbers(band: Sequence[float], n: int,
+                         spacing: str = "omega") -> tuple[NDArray, NDArray]:
+    """Midpoint quadrature on a band, uniform in Ω or in ln Ω.
 
     Parameters
     ----------
     band : (float, float)
-        ``(omega_min, omega_max)`` [rad/m].
+        ``(omega_min, omega_max)`` [rad/m]; ``omega_min > 0`` for ``"log"``.
     n : int
         Number of wavenumbers, ``n >= 1``.
+    spacing : {"omega", "log", "log-linear"}
+        ``"omega"``: ``Ω_k = Ω_l + (k − ½) ΔΩ``, ``ΔΩ = (Ω_u − Ω_l)/n`` (the reference rule).
+        ``"log"``: cells of equal width in ``ln Ω``. ``"log-linear"``: cells of equal width in
+        ``s(Ω) = ln(Ω/Ω_l)`` below ``Ω_c = √(Ω_l Ω_u)`` (the band's geometric centre) and in
+        ``s = ln(Ω_c/Ω_l) + (Ω − Ω_c)/Ω_c`` above it: cell widths ∝ Ω at long wavelengths,
+        constant at short ones. ``Ω_k`` are the cells' centres in ``s`` and the weights the
+        cell widths ``ΔΩ_k`` (they sum to the band). Why: a resonance of damping ratio ζ at
+        ``Ω_r`` is about ``2ζΩ_r`` wide, so the car body's, at the long-wavelength end, needs
+        cells ∝ Ω; the deck's response to a passing train is broadened by the finite passage
+        to a width that does not shrink with Ω, so wide log cells at the short end lose it
+        (measured in ``docs/validation.md``).
 
     Returns
     -------
     omegas, weights : ndarray, shape (n,)
-        ``Ω_k = Ω_l + (k − ½) ΔΩ`` [rad/m] and ``ΔΩ = (Ω_u − Ω_l)/n`` [rad/m].
+        [rad/m] and [rad/m].
     """
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise ValueError(f"the number of wavenumbers must be a positive integer, got {n!r}")
     lo, hi = float(band[0]), float(band[1])
     if not (0.0 <= lo < hi):
         raise ValueError(f"band must be (omega_min, omega_max) with 0 <= min < max, got {band!r}")
-    d = (hi - lo) / int(n)
-    return lo + d * (np.arange(int(n)) + 0.5), np.full(int(n), d)
+    if spacing == "omega":
+        d = (hi - lo) / int(n)
+        return lo + d * (np.arange(int(n)) + 0.5), np.full(int(n), d)
+    if spacing == "log":
+        if lo <= 0.0:
+            raise ValueError("log spacing needs omega_min > 0")
+        edges = np.geomspace(lo, hi, int(n) + 1)
+        edges[0], edges[-1] = lo, hi
+        return np.sqrt(edges[:-1] * edges[1:]), np.diff(edges)
+    if spacing == "log-linear":
+        if lo <= 0.0:
+            raise ValueError("log-linear spacing needs omega_min > 0")
+        oc = np.sqrt(lo * hi)
+        s_c = np.log(oc / lo)
+
+        def omega_of(s):
+            return np.where(s <= s_c, lo * np.exp(np.minimum(s, s_c)), oc + oc * (s - s_c))
+
+        s_edges = np.linspace(0.0, s_c + (hi - oc) / oc, int(n) + 1)
+        edges = omega_of(s_edges)
+        edges[0], edges[-1] = lo, hi
+        return omega_of(0.5 * (s_edges[:-1] + s_edges[1:])), np.diff(edges)
+    raise ValueError(f"spacing must be one of {SPACINGS}, got {spacing!r}")
 
 
 def cas(x: ArrayLike) -> NDArray:
@@ -107,7 +145,9 @@ class RandomFunctionModel:
         Supplies the fields, PSDs, band, modulation and time-step check (its SHF settings
         ``n_components``, ``partition`` and ``placement`` are not used).
     n_wavenumbers : int
-        N fixed wavenumbers per field (uniform midpoints in Ω).
+        N fixed wavenumbers per field.
+    spacing : {"omega", "log"}
+        The quadrature of :func:`midpoint_wavenumbers`.
     permutation_seed : int
         Seed of the permutation ``n_k`` of ``1..N_total``.
 
@@ -116,7 +156,7 @@ class RandomFunctionModel:
     n_dim : int
         ``2 · N · n_fields``.
     omegas, weights : ndarray, shape (N,)
-        The quadrature (the same for every field).
+        The quadrature (the same for every field) [rad/m].
     amplitudes : ndarray, shape (n_fields, N)
         ``a_k = √(G_f(Ω_k) ΔΩ)`` per active field.
     harmonics : ndarray of int, shape (n_fields, N)
@@ -125,14 +165,16 @@ class RandomFunctionModel:
 
     representation = "random-function"
 
-    def __init__(self, base: IrregularityModel, n_wavenumbers: int,
+    def __init__(self, base: IrregularityModel, n_wavenumbers: int, spacing: str = "omega",
                  permutation_seed: int = PERMUTATION_SEED) -> None:
         self.base = base
         self.fields = base.fields
         self.modulation = base.modulation
         self.omega_band = base.omega_band
         self.n_wavenumbers = int(n_wavenumbers)
-        self.omegas, self.weights = midpoint_wavenumbers(base.omega_band, self.n_wavenumbers)
+        self.spacing = spacing
+        self.omegas, self.weights = midpoint_wavenumbers(base.omega_band, self.n_wavenumbers,
+                                                         spacing)
         self.amplitudes = np.stack([np.sqrt(base.psds[f](self.omegas) * self.weights)
                                     for f in self.fields])
         n_total = self.n_wavenumbers * len(self.fields)
@@ -257,8 +299,10 @@ class RandomFunctionModel:
             for k in range(self.n_wavenumbers):
                 for phase in (0.0, -0.5 * np.pi):  # cos(Ωx − π/2) = sin Ωx
                     amp, om, ph = np.zeros((3, 1)), np.zeros((3, 1)), np.zeros((3, 1))
-                    amp[row, 0], om[row, 0], ph[row, 0] = self.amplitudes[i, k], self.omegas[k], phase
-                    out.append((i, k, HarmonicIrregularity(amp, om, ph, modulation=self.modulation)))
+                    amp[row, 0] = self.amplitudes[i, k]
+                    om[row, 0], ph[row, 0] = self.omegas[k], phase
+                    irr = HarmonicIrregularity(amp, om, ph, modulation=self.modulation)
+                    out.append((i, k, irr))
         return out
 
 

@@ -70,8 +70,8 @@ def exact_variances(model):
     return var_z, var_a
 
 
-def stationary_model(n):
-    return RandomFunctionModel(IrregularityModel(modulate=False), n)
+def stationary_model(n, spacing="omega"):
+    return RandomFunctionModel(IrregularityModel(modulate=False), n, spacing)
 
 
 def test_midpoint_wavenumbers_cover_band():
@@ -80,15 +80,37 @@ def test_midpoint_wavenumbers_cover_band():
     np.testing.assert_allclose(w, 0.5)
     with pytest.raises(ValueError, match="positive integer"):
         midpoint_wavenumbers((1.0, 3.0), 0)
+    with pytest.raises(ValueError, match="spacing"):
+        midpoint_wavenumbers((1.0, 3.0), 4, "cubic")
 
 
-def test_pem_sprung_mass_matches_closed_form():
-    model = stationary_model(400)
+@pytest.mark.parametrize("spacing", ["log", "log-linear"])
+def test_graded_wavenumbers(spacing):
+    lo, hi = 0.1, 6.4
+    om, w = midpoint_wavenumbers((lo, hi), 60, spacing)
+    np.testing.assert_allclose(w.sum(), hi - lo, rtol=1e-12)  # the cells tile the band
+    edges = lo + np.concatenate([[0.0], np.cumsum(w)])
+    assert np.all((om > edges[:-1]) & (om < edges[1:]))
+    ratio = w / om
+    oc = np.sqrt(lo * hi)  # 0.8: log cells (width ∝ Ω) below, and for "log" above too
+    below = om < oc * 0.95
+    np.testing.assert_allclose(ratio[below], ratio[0], rtol=1e-3)
+    above = om > oc * 1.05
+    if spacing == "log":
+        np.testing.assert_allclose(ratio[above], ratio[0], rtol=1e-3)
+    else:
+        np.testing.assert_allclose(w[above], w[-1], rtol=1e-9)
+        assert w[-1] == pytest.approx(oc * ratio[0], rel=0.05)  # continuous at Ω_c
+
+
+@pytest.mark.parametrize("spacing", ["omega", "log-linear"])
+def test_pem_sprung_mass_matches_closed_form(spacing):
+    model = stationary_model(400, spacing)
     mean, var = pseudo_excitation_moments(sprung_mass_batch, model, batch_size=801)
     var_z, var_a = exact_variances(model)
     late = slice(N_STEPS // 2, None)  # 15 s: transients (decay time 1/(ζω) = 1.6 s) are gone
     # Error budget: midpoint rule on a resonance of half-width ζΩ_r = 0.031 rad/m with
-    # ΔΩ = 0.0077 rad/m, relative ~(ΔΩ/ζΩ_r)²/24 ≈ 3e-3; Newmark's phase error at ω h ≤ 0.13 is
+    # ΔΩ ≤ 0.0077 rad/m, relative ~(ΔΩ/ζΩ_r)²/24 ≈ 3e-3; Newmark's phase error at ω h ≤ 0.13 is
     # below 1e-3 in amplitude terms.
     np.testing.assert_allclose(var["z"][0, late], var_z, rtol=5e-3)
     np.testing.assert_allclose(var["az"][0, late], var_a, rtol=5e-3)

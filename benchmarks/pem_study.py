@@ -1,0 +1,263 @@
+"""Exact moments (PEM) and the random-function PDEM on the default study: every number of
+``docs/validation.md``'s section "Against the exact moments".
+
+Run (monolithic engine; each study file is reused if present, so a rerun continues)::
+
+    python benchmarks/pem_study.py --results results/pem --figures docs/figures/pem \\
+        --json docs/figures/pem_numbers.json [--workers 2]
+
+Steps (each a library call that the CLI also offers):
+
+1. PEM quadrature convergence: ``trainbridge pem --wavenumbers N`` for N = 50 … 600, log and
+   uniform-Ω midpoints; the reference is the finest log run;
+2. the target study: random-function PDEM with ``2N + 1`` Θ points
+   (``[track] representation = "random-function"``, ``trainbridge pdem``), SHF + GP (the paper's
+   PDEM) and SHF Monte Carlo with as many points, each against PEM (``trainbridge compare``);
+3. the distribution of the maximum over the passage (50/90/99 % quantiles) of the
+   random-function PDEM against a Gaussian Monte Carlo of the same representation with 5000
+   samples (``trainbridge mcs`` on the random-function study), with its 95 % bootstrap interval;
+4. the GPDEE densities of the random-function PDEM against histograms of that Monte Carlo (L1
+   distance) at the instants of the Figs. 4–6 slices;
+5. the convergence figure: deviation from PEM against the number of points for MC, SHF + GP,
+   SHF + Sobol and the random-function points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import h5py  # noqa: E402
+import numpy as np  # noqa: E402
+
+logger = logging.getLogger("pem_study")
+
+CHANNELS = ("bridge.span1.mid.az", "bridge.span1.mid.z", "car1.body.az", "car1.body.z")
+TARGET = ("bridge.span1.mid.az", "bridge.span1.mid.z", "car1.body.az")
+QUANTILES = (0.5, 0.9, 0.99)
+
+
+def _std(path: Path) -> dict[str, np.ndarray]:
+    with h5py.File(path, "r") as f:
+        return {c: f[f"channels/{c}/std"][()] for c in CHANNELS if f"channels/{c}/std" in f}
+
+
+def pem_convergence(study, res: Path, ns=(50, 100, 150, 300, 600)) -> dict:
+    """Std change on doubling N, per spacing, in % of the finest log run's peak."""
+    from orchestrator.pem import run_pem
+
+    out: dict = {"runs": {}}
+    for spacing in ("log", "omega"):
+        st = study.with_overrides({"track.wavenumber_spacing": spacing})
+        for n in ns:
+            path = res / f"pem_{spacing}{n}.h5"
+            if not path.exists():
+                r = run_pem(st, out=path, n_wavenumbers=n, channels=CHANNELS, progress=False)
+                out["runs"][f"{spacing}{n}"] = r.wall_time
+    ref = _std(res / f"pem_log{ns[-1]}.h5")
+    table: dict = {}
+    for spacing in ("log", "omega"):
+        table[spacing] = {}
+        for n in ns:
+            s = _std(res / f"pem_{spacing}{n}.h5")
+            table[spacing][n] = {c: float(np.max(np.abs(s[c] - ref[c])) / ref[c].max())
+                                 for c in CHANNELS}
+    out["deviation_from_finest_log"] = table
+    return out
+
+
+def weighted_quantiles(values: np.ndarray, probabilities: np.ndarray, q) -> np.ndarray:
+    """Quantiles of a discrete distribution (right-continuous CDF inverse, mid-step)."""
+    order = np.argsort(values)
+    v, p = values[order], probabilities[order]
+    cdf = np.cumsum(p) - 0.5 * p
+    return np.interp(q, cdf, v)
+
+
+def maxima_quantiles(pdem_path: Path, mcs_path: Path, n_boot: int = 1000) -> dict:
+    """Quantiles of ``max_t |X|``: PDEM (its weighted maxima and its extreme-value CDF) against
+    the MCS, with the MCS's 95 % bootstrap interval."""
+    rng = np.random.default_rng(1)
+    out: dict = {}
+    with h5py.File(pdem_path, "r") as fp, h5py.File(mcs_path, "r") as fm:
+        prob = fp["probabilities"][()]
+        for c in CHANNELS:
+            wp = fp[f"channels/{c}/extreme/maxima"][()]
+            wm = fm[f"channels/{c}/extreme/maxima"][()]
+            grid, cdf = fp[f"channels/{c}/extreme/grid"][()], fp[f"channels/{c}/extreme/cdf"][()]
+            q_mc = np.quantile(wm, QUANTILES)
+            boot = np.array([np.quantile(wm[rng.integers(0, wm.size, wm.size)], QUANTILES)
+                             for _ in range(n_boot)])
+            lo, hi = np.quantile(boot, 0.025, axis=0), np.quantile(boot, 0.975, axis=0)
+            q_pts = weighted_quantiles(wp, prob, QUANTILES)
+            keep = np.concatenate([[True], np.diff(cdf) > 0])
+            q_ev = np.interp(QUANTILES, cdf[keep], grid[keep])
+            out[c] = {"quantiles": list(QUANTILES), "mcs": q_mc.tolist(),
+                      "mcs_ci95": [lo.tolist(), hi.tolist()],
+                      "pdem_samples": q_pts.tolist(), "pdem_extreme_value": q_ev.tolist(),
+                      "dev_samples": (q_pts / q_mc - 1).tolist(),
+                      "dev_extreme_value": (q_ev / q_mc - 1).tolist(),
+                      "ci_halfwidth": ((hi - lo) / 2 / q_mc).tolist()}
+    return out
+
+
+def density_l1(pdem_path: Path, mcs_path: Path, n_slices: int = 4) -> dict:
+    """L1 distance ``∫ |p_GPDEE − p_hist| dx`` at the Figs. 4–6 slice instants, and the same for
+    two halves of the MCS (its own noise)."""
+    from orchestrator.figures import slice_positions
+
+    out: dict = {}
+    with h5py.File(pdem_path, "r") as fp, h5py.File(mcs_path, "r") as fm:
+        import tomllib
+
+        study = tomllib.loads(str(fp.attrs["study"]))
+        length = study["bridge"]["n_spans"] * study["bridge"]["span_length"]
+        front = fp["front_position"][()]
+        for c in CHANNELS:
+            g = fp[f"channels/{c}"]
+            if "pdf" not in g:
+                continue
+            pdf, grid, pos = g["pdf"][()], g["pdf_grid"][()], g["pdf_front_position"][()]
+            x = fm[f"channels/{c}/samples"][()]
+            rows = []
+            for target in slice_positions(front, n_slices, bridge_length=length):
+                k = int(np.argmin(np.abs(pos - target)))
+                step = int(np.argmin(np.abs(front - pos[k])))
+                dx = grid[1] - grid[0]
+                edges = np.concatenate([grid - dx / 2, [grid[-1] + dx / 2]])
+                hist = np.histogram(x[:, step], bins=edges)[0] / (x.shape[0] * dx)
+                half = x.shape[0] // 2
+                h1 = np.histogram(x[:half, step], bins=edges)[0] / (half * dx)
+                h2 = np.histogram(x[half:, step], bins=edges)[0] / ((x.shape[0] - half) * dx)
+                rows.append({"front_position": float(pos[k]),
+                             "l1_gpdee_vs_mcs": float(np.sum(np.abs(pdf[k] - hist)) * dx),
+                             "l1_mcs_halves": float(np.sum(np.abs(h1 - h2)) * dx)})
+            out[c] = rows
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", default="results/pem")
+    parser.add_argument("--figures", default="docs/figures/pem")
+    parser.add_argument("--json", default="docs/figures/pem_numbers.json")
+    parser.add_argument("--workers", type=int, default=max(1, len(os.sched_getaffinity(0))))
+    parser.add_argument("--mcs-samples", type=int, default=5000)
+    parser.add_argument("--skip-convergence", action="store_true",
+                        help="skip step 5 (the point-count convergence figure)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+
+    from orchestrator.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
+    from orchestrator.study import load_study
+
+    res, figs = Path(args.results), Path(args.figures)
+    res.mkdir(parents=True, exist_ok=True)
+    figs.mkdir(parents=True, exist_ok=True)
+    out: dict = {"command": " ".join(["python", "benchmarks/pem_study.py",
+                                      *(argv if argv is not None else sys.argv[1:])])}
+    shf = load_study(overrides={"track.representation": "shf"})
+    rf = load_study(overrides={"track.representation": "random-function"})
+    n_wave = rf.track.wavenumbers
+    common = dict(engine="monolithic", workers=args.workers, progress=False)
+    moments_only = StochasticSettings(channels=CHANNELS, densities=())
+    full = StochasticSettings(channels=CHANNELS)
+
+    t = time.perf_counter()
+    out["pem_convergence"] = pem_convergence(shf, res)
+    pem = res / "pem_log600.h5"
+    logger.info("PEM convergence done in %.0f s", time.perf_counter() - t)
+
+    m = 2 * n_wave + 1
+    target: dict = {}
+    runs = {
+        "random-function": lambda p: run_pdem(rf, out=p, settings=full, **common),
+        "shf-gp": lambda p: run_pdem(shf, out=p, n_points=m, point_set_name="gp",
+                                     settings=moments_only, **common),
+        "mc": lambda p: run_mcs(shf, out=p, n_samples=m, seed=1, settings=moments_only,
+                                **common),
+    }
+    for name, fn in runs.items():
+        path = res / f"{name}_{m}.h5"
+        fn(path)
+        with h5py.File(path, "r") as f:
+            wall = float(f.attrs["wall_time"])
+        target[name] = {"points": m, "wall_time": wall,
+                        "vs_pem": compare_results(path, pem)["channels"]}
+    out["target_vs_pem"] = target
+    out["pem_same_n"] = compare_results(res / f"random-function_{m}.h5",
+                                        res / f"pem_log{n_wave}.h5"
+                                        if (res / f"pem_log{n_wave}.h5").exists() else pem)
+    logger.info("target studies done in %.0f s", time.perf_counter() - t)
+
+    mcs = res / f"mcs_gauss_rf_{args.mcs_samples}.h5"
+    run_mcs(rf, out=mcs, n_samples=args.mcs_samples, seed=0, settings=full, **common)
+    out["mcs_gauss_vs_pem"] = compare_results(mcs, pem)["channels"]
+    out["maxima_quantiles"] = maxima_quantiles(res / f"random-function_{m}.h5", mcs)
+    out["density_l1"] = density_l1(res / f"random-function_{m}.h5", mcs)
+    logger.info("MCS done in %.0f s", time.perf_counter() - t)
+
+    if not args.skip_convergence:
+        conv: dict = {"mc": {}, "shf-gp": {}, "shf-sobol": {}, "random-function": {}}
+        for n_rf in (25, 50, 100, 150):
+            n = 2 * n_rf + 1
+            studies = {
+                "mc": lambda p: run_mcs(shf, out=p, n_samples=n, seed=1,
+                                        settings=moments_only, **common),
+                "shf-gp": lambda p: run_pdem(shf, out=p, n_points=n, point_set_name="gp",
+                                             settings=moments_only, **common),
+                "shf-sobol": lambda p: run_pdem(shf, out=p, n_points=n, point_set_name="sobol",
+                                                seed=1, settings=moments_only, **common),
+                "random-function": lambda p: run_pdem(
+                    rf.with_overrides({"track.wavenumbers": n_rf}), out=p,
+                    settings=moments_only, **common),
+            }
+            for name, fn in studies.items():
+                path = res / f"{name}_{m}.h5" if n == m else res / f"conv_{name}_{n}.h5"
+                if not path.exists():
+                    fn(path)
+                cmp = compare_results(path, pem)["channels"]
+                conv[name][n] = {c: {"mean": cmp[c]["mean_deviation"],
+                                     "std": cmp[c]["std_deviation"]} for c in CHANNELS}
+        out["convergence_vs_pem"] = conv
+        _plot_convergence(conv, figs / "convergence_vs_pem.png")
+
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+def _plot_convergence(conv: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), sharey=True)
+    for ax, ch in zip(axes, TARGET):
+        for name, rows in conv.items():
+            ns = sorted(rows)
+            ax.loglog(ns, [max(100 * rows[n][ch]["std"], 1e-6) for n in ns], "o-",
+                      label=f"{name} (std)")
+        ax.set_title(ch)
+        ax.set_xlabel("number of representative points")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("max deviation of the std from PEM [% of its peak]")
+    axes[2].legend(fontsize=8)
+    fig.suptitle("Deviation from the exact (PEM) standard deviation against the number of points")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
