@@ -8,8 +8,8 @@ Run (monolithic engine; each study file is reused if present, so a rerun continu
 
 Steps (each a library call that the CLI also offers):
 
-1. PEM quadrature convergence: ``trainbridge pem --wavenumbers N`` for N = 50 … 600, log and
-   uniform-Ω midpoints; the reference is the finest log run;
+1. PEM quadrature convergence: ``trainbridge pem --wavenumbers N`` for N = 50 … 600 and the
+   three spacings of ``[track] wavenumber_spacing``; the reference is log-linear with N = 600;
 2. the target study: random-function PDEM with ``2N + 1`` Θ points
    (``[track] representation = "random-function"``, ``trainbridge pdem``), SHF + GP (the paper's
    PDEM) and SHF Monte Carlo with as many points, each against PEM (``trainbridge compare``);
@@ -49,27 +49,35 @@ def _std(path: Path) -> dict[str, np.ndarray]:
         return {c: f[f"channels/{c}/std"][()] for c in CHANNELS if f"channels/{c}/std" in f}
 
 
-def pem_convergence(study, res: Path, ns=(50, 100, 150, 300, 600)) -> dict:
-    """Std change on doubling N, per spacing, in % of the finest log run's peak."""
+#: PEM runs of the quadrature study: spacing → wavenumber counts (the reference: the last).
+PEM_RUNS = {"log-linear": (50, 100, 150, 300, 600), "log": (50, 100, 150, 300),
+            "omega": (50, 100, 150, 300, 600)}
+REFERENCE = "pem_log-linear600.h5"
+
+
+def pem_convergence(study, res: Path) -> dict:
+    """Max std deviation from the reference PEM run (:data:`REFERENCE`), per spacing and N,
+    as a fraction of the reference's peak; and each run's wall time (if computed here)."""
     from orchestrator.pem import run_pem
 
     out: dict = {"runs": {}}
-    for spacing in ("log", "omega"):
+    for spacing, ns in PEM_RUNS.items():
         st = study.with_overrides({"track.wavenumber_spacing": spacing})
         for n in ns:
             path = res / f"pem_{spacing}{n}.h5"
             if not path.exists():
                 r = run_pem(st, out=path, n_wavenumbers=n, channels=CHANNELS, progress=False)
                 out["runs"][f"{spacing}{n}"] = r.wall_time
-    ref = _std(res / f"pem_log{ns[-1]}.h5")
+    ref = _std(res / REFERENCE)
     table: dict = {}
-    for spacing in ("log", "omega"):
+    for spacing, ns in PEM_RUNS.items():
         table[spacing] = {}
         for n in ns:
             s = _std(res / f"pem_{spacing}{n}.h5")
             table[spacing][n] = {c: float(np.max(np.abs(s[c] - ref[c])) / ref[c].max())
                                  for c in CHANNELS}
-    out["deviation_from_finest_log"] = table
+    out["deviation_from_reference"] = table
+    out["reference"] = REFERENCE
     return out
 
 
@@ -173,7 +181,7 @@ def main(argv=None) -> int:
 
     t = time.perf_counter()
     out["pem_convergence"] = pem_convergence(shf, res)
-    pem = res / "pem_log600.h5"
+    pem = res / REFERENCE
     logger.info("PEM convergence done in %.0f s", time.perf_counter() - t)
 
     m = 2 * n_wave + 1
@@ -193,9 +201,9 @@ def main(argv=None) -> int:
         target[name] = {"points": m, "wall_time": wall,
                         "vs_pem": compare_results(path, pem)["channels"]}
     out["target_vs_pem"] = target
-    out["pem_same_n"] = compare_results(res / f"random-function_{m}.h5",
-                                        res / f"pem_log{n_wave}.h5"
-                                        if (res / f"pem_log{n_wave}.h5").exists() else pem)
+    same_n = res / f"pem_{rf.track.wavenumber_spacing}{n_wave}.h5"
+    if same_n.exists():
+        out["pem_same_n"] = compare_results(res / f"random-function_{m}.h5", same_n)["channels"]
     logger.info("target studies done in %.0f s", time.perf_counter() - t)
 
     mcs = res / f"mcs_gauss_rf_{args.mcs_samples}.h5"

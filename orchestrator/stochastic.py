@@ -524,18 +524,10 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
             store(futures[fut], *fut.result())
 
 
-#: Point sets a random-function study accepts (its coordinates must avoid 0: they are normal CDFs).
-RANDOM_FUNCTION_POINT_SETS = ("theta", "mc", "sobol")
-
-
 def _pdem_points(model, n_points, point_set_name, seed):
     """Points and probabilities of a PDEM run (``theta``: the random-function points)."""
     rf = getattr(model, "representation", "shf") == "random-function"
     name = point_set_name or ("theta" if rf else "gp")
-    if rf and name not in RANDOM_FUNCTION_POINT_SETS:
-        raise StudyError("--point-set", f"{name!r} does not apply to track.representation = "
-                                        f"'random-function' (use one of "
-                                        f"{list(RANDOM_FUNCTION_POINT_SETS)})")
     if name == "theta":
         if not rf:
             raise StudyError("--point-set", "'theta' needs track.representation = "
@@ -552,6 +544,10 @@ def _pdem_points(model, n_points, point_set_name, seed):
         points, prob = point_set(name, int(n), model.n_dim, rng=seed)
     except ValueError as exc:
         raise StudyError("--point-set", str(exc)) from None
+    if rf and np.any(points <= 0.0):
+        raise StudyError("--point-set", f"{name!r} has coordinates at 0, which the "
+                                        "random-function representation's normal coordinates "
+                                        "cannot take")
     return name, points, prob
 
 

@@ -168,7 +168,7 @@ class TrackConfig:
     seed: int
     representation: str = "shf"
     wavenumbers: int = 150
-    wavenumber_spacing: str = "log"
+    wavenumber_spacing: str = "log-linear"
 
     @property
     def fields(self) -> tuple[str, ...]:

@@ -152,6 +152,10 @@ def test_pem_refusals_exit_2(files, tmp_path, capsys, monkeypatch):
                  str(tmp_path / "c.h5")]) == 2
     assert "linear" in capsys.readouterr().err
     assert not (tmp_path / "c.h5").exists()
+    # the Θ points belong to the random-function representation only
+    assert main(["-q", "pdem", "--config", str(files / "tiny.toml"), "--point-set", "theta",
+                 "--out", str(tmp_path / "d.h5")]) == 2
+    assert "random-function" in capsys.readouterr().err
 
 
 def test_compare_refuses_other_study_and_same_method(pem_file, mcs_file, files, tmp_path,
