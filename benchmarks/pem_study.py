@@ -15,7 +15,10 @@ Steps (each a library call that the CLI also offers):
    PDEM) and SHF Monte Carlo with as many points, each against PEM (``trainbridge compare``);
 3. the distribution of the maximum over the passage (50/90/99 % quantiles) of the
    random-function PDEM against a Gaussian Monte Carlo of the same representation with 5000
-   samples (``trainbridge mcs`` on the random-function study), with its 95 % bootstrap interval;
+   samples, with its 95 % bootstrap interval. The samples are those ``trainbridge mcs`` draws on
+   the random-function study, computed by superposition of the PEM responses (the model is
+   linear: :func:`gaussian_mcs`; the first samples are also run through the engine and agree to
+   round-off), 5000 engine runs being out of reach on the shared machine;
 4. the GPDEE densities of the random-function PDEM against histograms of that Monte Carlo (L1
    distance) at the instants of the Figs. 4–6 slices;
 5. the convergence figure: deviation from PEM against the number of points for MC, SHF + GP,
@@ -51,8 +54,20 @@ def _std(path: Path) -> dict[str, np.ndarray]:
 
 #: PEM runs of the quadrature study: spacing → wavenumber counts (the reference: the last).
 PEM_RUNS = {"log-linear": (50, 100, 150, 300, 600), "log": (50, 100, 150, 300),
-            "omega": (50, 100, 150, 300, 600)}
+            "omega": (25, 50, 100, 150, 200, 300)}
 REFERENCE = "pem_log-linear600.h5"
+
+
+def _complete(path: Path) -> bool:
+    """A finished stochastic result file (every sample done, statistics written)."""
+    if not path.exists():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return bool(f["done"][()].all()) and all(
+                f"channels/{c}/std" in f for c in CHANNELS)
+    except OSError:
+        return False
 
 
 def pem_convergence(study, res: Path) -> dict:
@@ -89,16 +104,16 @@ def weighted_quantiles(values: np.ndarray, probabilities: np.ndarray, q) -> np.n
     return np.interp(q, cdf, v)
 
 
-def maxima_quantiles(pdem_path: Path, mcs_path: Path, n_boot: int = 1000) -> dict:
+def maxima_quantiles(pdem_path: Path, mcs: dict, n_boot: int = 1000) -> dict:
     """Quantiles of ``max_t |X|``: PDEM (its weighted maxima and its extreme-value CDF) against
     the MCS, with the MCS's 95 % bootstrap interval."""
     rng = np.random.default_rng(1)
     out: dict = {}
-    with h5py.File(pdem_path, "r") as fp, h5py.File(mcs_path, "r") as fm:
+    with h5py.File(pdem_path, "r") as fp:
         prob = fp["probabilities"][()]
         for c in CHANNELS:
             wp = fp[f"channels/{c}/extreme/maxima"][()]
-            wm = fm[f"channels/{c}/extreme/maxima"][()]
+            wm = mcs["maxima"][c]
             grid, cdf = fp[f"channels/{c}/extreme/grid"][()], fp[f"channels/{c}/extreme/cdf"][()]
             q_mc = np.quantile(wm, QUANTILES)
             boot = np.array([np.quantile(wm[rng.integers(0, wm.size, wm.size)], QUANTILES)
@@ -116,13 +131,13 @@ def maxima_quantiles(pdem_path: Path, mcs_path: Path, n_boot: int = 1000) -> dic
     return out
 
 
-def density_l1(pdem_path: Path, mcs_path: Path, n_slices: int = 4) -> dict:
+def density_l1(pdem_path: Path, mcs: dict, n_slices: int = 4) -> dict:
     """L1 distance ``∫ |p_GPDEE − p_hist| dx`` at the Figs. 4–6 slice instants, and the same for
     two halves of the MCS (its own noise)."""
     from orchestrator.figures import slice_positions
 
     out: dict = {}
-    with h5py.File(pdem_path, "r") as fp, h5py.File(mcs_path, "r") as fm:
+    with h5py.File(pdem_path, "r") as fp:
         import tomllib
 
         study = tomllib.loads(str(fp.attrs["study"]))
@@ -133,11 +148,13 @@ def density_l1(pdem_path: Path, mcs_path: Path, n_slices: int = 4) -> dict:
             if "pdf" not in g:
                 continue
             pdf, grid, pos = g["pdf"][()], g["pdf_grid"][()], g["pdf_front_position"][()]
-            x = fm[f"channels/{c}/samples"][()]
             rows = []
-            for target in slice_positions(front, n_slices, bridge_length=length):
+            for j, target in enumerate(slice_positions(front, n_slices, bridge_length=length)):
                 k = int(np.argmin(np.abs(pos - target)))
-                step = int(np.argmin(np.abs(front - pos[k])))
+                x = mcs["slices"][c][:, j][:, None]  # the MCS at the same instant
+                step = 0
+                if abs(front[mcs["slice_steps"][j]] - pos[k]) > 1e-9:
+                    raise RuntimeError("the MCS slice instants differ from the density's")
                 dx = grid[1] - grid[0]
                 edges = np.concatenate([grid - dx / 2, [grid[-1] + dx / 2]])
                 hist = np.histogram(x[:, step], bins=edges)[0] / (x.shape[0] * dx)
@@ -148,6 +165,70 @@ def density_l1(pdem_path: Path, mcs_path: Path, n_slices: int = 4) -> dict:
                              "l1_gpdee_vs_mcs": float(np.sum(np.abs(pdf[k] - hist)) * dx),
                              "l1_mcs_halves": float(np.sum(np.abs(h1 - h2)) * dx)})
             out[c] = rows
+    return out
+
+
+def gaussian_mcs(rf, res: Path, n_samples: int, seed: int = 0, n_check: int = 8) -> dict:
+    """Gaussian Monte Carlo of the fixed-frequency representation, by superposition.
+
+    The model is linear in the irregularity (checked by every PEM run), so a sample with
+    coefficients ``X, Y`` is ``y₀ + Σ_k X_k y^c_k + Y_k y^s_k`` with the PEM responses ``y^c, y^s``:
+    one PEM run and a matrix product instead of ``n_samples`` engine runs. The points are those
+    ``trainbridge mcs`` draws for this study (``pdem.points.mc_points`` with ``seed``); the first
+    ``n_check`` samples are also run through the engine and must agree (``check``: the largest
+    difference, relative to the channel's peak).
+
+    Returns
+    -------
+    dict
+        ``mean``, ``std`` (channel → (n_steps,)), ``maxima`` (channel → (n_samples,)),
+        ``slices`` (channel → (n_samples, n_slices)) at ``slice_steps`` (the Figs. 4–6 slice
+        instants on the pdf decimation grid), ``seconds``, ``check``.
+    """
+    from orchestrator.figures import slice_positions
+    from orchestrator.interface import irregularity_model
+    from orchestrator.monolithic import MonolithicEngine
+    from orchestrator.pem import pem_moments
+    from pdem.points import mc_points
+
+    t0 = time.perf_counter()
+    model = irregularity_model(rf)
+    basis: dict = {}
+    mean, _, _ = pem_moments(rf, CHANNELS, progress=None, basis=basis)
+    points, _ = mc_points(n_samples, model.n_dim, rng=seed)
+    engine = MonolithicEngine(rf.with_overrides({"output.channels": list(CHANNELS)}),
+                              batch_size=n_check)
+    front = engine.grid.front_positions
+    pdf_steps = np.arange(0, front.size, 10)
+    targets = slice_positions(front, 4, bridge_length=rf.bridge.length)
+    slice_steps = [int(pdf_steps[np.argmin(np.abs(front[pdf_steps] - x))]) for x in targets]
+    out: dict = {"mean": {}, "std": {}, "maxima": {}, "slices": {}, "slice_steps": slice_steps,
+                 "check": {}}
+    direct = engine.run_batch([model.sample(p) for p in points[:n_check]],
+                              channels=list(CHANNELS))
+    for c in CHANNELS:
+        s1 = np.zeros(front.size)
+        s2 = np.zeros(front.size)
+        maxima = np.empty(n_samples)
+        slices = np.empty((n_samples, len(slice_steps)))
+        for start in range(0, n_samples, 500):
+            coeffs = [model.coefficients(p) for p in points[start:start + 500]]
+            x = np.stack([k[0] for k in coeffs])
+            y = np.stack([k[1] for k in coeffs])
+            samples = model.superpose(mean[c], basis[c], x, y)
+            if start == 0:
+                out["check"][c] = float(np.max(np.abs(samples[:n_check] - direct[c]))
+                                        / np.max(np.abs(direct[c])))
+            s1 += samples.sum(axis=0)
+            s2 += (samples ** 2).sum(axis=0)
+            maxima[start:start + samples.shape[0]] = np.abs(samples).max(axis=1)
+            slices[start:start + samples.shape[0]] = samples[:, slice_steps]
+        m = s1 / n_samples
+        out["mean"][c] = m
+        out["std"][c] = np.sqrt(np.maximum(s2 / n_samples - m * m, 0.0))
+        out["maxima"][c] = maxima
+        out["slices"][c] = slices
+    out["seconds"] = time.perf_counter() - t0
     return out
 
 
@@ -180,12 +261,7 @@ def main(argv=None) -> int:
     full = StochasticSettings(channels=CHANNELS)
 
     t = time.perf_counter()
-    out["pem_convergence"] = pem_convergence(shf, res)
-    pem = res / REFERENCE
-    logger.info("PEM convergence done in %.0f s", time.perf_counter() - t)
-
     m = 2 * n_wave + 1
-    target: dict = {}
     runs = {
         "random-function": lambda p: run_pdem(rf, out=p, settings=full, **common),
         "shf-gp": lambda p: run_pdem(shf, out=p, n_points=m, point_set_name="gp",
@@ -194,8 +270,18 @@ def main(argv=None) -> int:
                                 **common),
     }
     for name, fn in runs.items():
+        if not _complete(res / f"{name}_{m}.h5"):
+            fn(res / f"{name}_{m}.h5")
+    logger.info("target studies done in %.0f s", time.perf_counter() - t)
+    mcs = gaussian_mcs(rf, res, args.mcs_samples)
+    logger.info("MCS done in %.0f s", time.perf_counter() - t)
+    out["pem_convergence"] = pem_convergence(shf, res)
+    pem = res / REFERENCE
+    logger.info("PEM convergence done in %.0f s", time.perf_counter() - t)
+
+    target: dict = {}
+    for name in runs:
         path = res / f"{name}_{m}.h5"
-        fn(path)
         with h5py.File(path, "r") as f:
             wall = float(f.attrs["wall_time"])
         target[name] = {"points": m, "wall_time": wall,
@@ -204,14 +290,19 @@ def main(argv=None) -> int:
     same_n = res / f"pem_{rf.track.wavenumber_spacing}{n_wave}.h5"
     if same_n.exists():
         out["pem_same_n"] = compare_results(res / f"random-function_{m}.h5", same_n)["channels"]
-    logger.info("target studies done in %.0f s", time.perf_counter() - t)
-
-    mcs = res / f"mcs_gauss_rf_{args.mcs_samples}.h5"
-    run_mcs(rf, out=mcs, n_samples=args.mcs_samples, seed=0, settings=full, **common)
-    out["mcs_gauss_vs_pem"] = compare_results(mcs, pem)["channels"]
+    with h5py.File(pem, "r") as f:
+        out["mcs_gauss_vs_pem"] = {
+            c: {"mean_deviation": float(np.max(np.abs(mcs["mean"][c] - f[f"channels/{c}/mean"][()]))
+                                        / np.max(np.abs(f[f"channels/{c}/mean"][()]))),
+                "std_deviation": float(np.max(np.abs(mcs["std"][c] - f[f"channels/{c}/std"][()]))
+                                       / np.max(f[f"channels/{c}/std"][()]))}
+            for c in CHANNELS}
+    out["mcs_gauss"] = {"n_samples": args.mcs_samples, "seconds": mcs["seconds"],
+                        "superposition_check": mcs["check"]}
     out["maxima_quantiles"] = maxima_quantiles(res / f"random-function_{m}.h5", mcs)
     out["density_l1"] = density_l1(res / f"random-function_{m}.h5", mcs)
-    logger.info("MCS done in %.0f s", time.perf_counter() - t)
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
 
     if not args.skip_convergence:
         conv: dict = {"mc": {}, "shf-gp": {}, "shf-sobol": {}, "random-function": {}}
@@ -230,7 +321,7 @@ def main(argv=None) -> int:
             }
             for name, fn in studies.items():
                 path = res / f"{name}_{m}.h5" if n == m else res / f"conv_{name}_{n}.h5"
-                if not path.exists():
+                if not _complete(path):
                     fn(path)
                 cmp = compare_results(path, pem)["channels"]
                 conv[name][n] = {c: {"mean": cmp[c]["mean_deviation"],

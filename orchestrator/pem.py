@@ -86,7 +86,7 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
 
 
 def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
-                progress=None) -> tuple[dict, dict, object]:
+                progress=None, basis: dict | None = None) -> tuple[dict, dict, object]:
     """Mean and per-field variance of channels by PEM on the monolithic engine.
 
     Parameters
@@ -98,6 +98,9 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
         N per field; default ``[track] wavenumbers``.
     progress : callable, optional
         ``progress(n_columns_done)``.
+    basis : dict, optional
+        Filled with the pseudo-excitation responses
+        (:func:`pdem.random_function.pseudo_excitation_moments`).
 
     Returns
     -------
@@ -130,7 +133,7 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
     try:
         mean, variance = pseudo_excitation_moments(
             lambda irr: engine.run_batch(irr, channels=list(channels)), model,
-            batch_size=n_columns, progress=progress)
+            batch_size=n_columns, progress=progress, basis=basis)
     except ValueError as exc:
         if "not linear" in str(exc):
             raise StudyError("engine", str(exc)) from None

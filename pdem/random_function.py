@@ -283,6 +283,26 @@ class RandomFunctionModel:
         pts = np.concatenate([x[:, :, None, :], y[:, :, None, :]], axis=2).reshape(m, -1)
         return ndtr(pts), np.full(m, 1.0 / m)
 
+    def superpose(self, mean: NDArray, basis: NDArray, x: NDArray, y: NDArray) -> NDArray:
+        """Samples of a model linear in the irregularity from its pseudo-excitation responses.
+
+        Parameters
+        ----------
+        mean : ndarray, shape (n_steps,)
+            Smooth-rail response ``y₀``.
+        basis : ndarray, shape (2 N_total, n_steps)
+            Responses ``y − y₀`` to :meth:`pseudo_excitations`, in their order.
+        x, y : ndarray, shape (n_samples, n_fields, N)
+            Coefficients ``X_k, Y_k``.
+
+        Returns
+        -------
+        ndarray, shape (n_samples, n_steps)
+            ``y₀ + Σ_k (X_k y^c_k + Y_k y^s_k)``.
+        """
+        c = np.stack([x, y], axis=-1).reshape(x.shape[0], -1)  # (field, k, cos|sin) order
+        return mean + c @ basis
+
     # ---------------------------------------------------------------- pseudo-excitations
 
     def pseudo_excitations(self) -> list[tuple[int, int, HarmonicIrregularity]]:
@@ -311,7 +331,7 @@ RunBatch = Callable[[Sequence[TrackIrregularity | None]], Mapping[str, NDArray]]
 
 def pseudo_excitation_moments(run_batch: RunBatch, model: RandomFunctionModel,
                               batch_size: int = 400, progress: Callable[[int], None] | None = None,
-                              linearity_rtol: float = 1e-7
+                              linearity_rtol: float = 1e-7, basis: dict | None = None
                               ) -> tuple[dict[str, NDArray], dict[str, NDArray]]:
     """Exact mean and per-field variance of a model linear in the irregularity (PEM).
 
@@ -340,6 +360,11 @@ def pseudo_excitation_moments(run_batch: RunBatch, model: RandomFunctionModel,
         ``progress(n_columns_done)``.
     linearity_rtol : float
         Largest superposition defect, relative to the channel's peak response.
+    basis : dict, optional
+        If given, filled with ``{channel: ndarray (2 N_total, n_steps)}``, the responses
+        ``y − y₀`` to the excitations of :meth:`RandomFunctionModel.pseudo_excitations` in their
+        order: any sample of the representation is then ``y₀ + c @ basis``
+        (:meth:`RandomFunctionModel.superpose`).
 
     Returns
     -------
@@ -379,6 +404,11 @@ def pseudo_excitation_moments(run_batch: RunBatch, model: RandomFunctionModel,
             for j in (1, 2, i_last):
                 if start <= j < start + values.shape[0]:
                     kept[name][j] = values[j - start] - mean[name]
+            if basis is not None:
+                if start == 0:
+                    basis[name] = np.empty((len(columns) - 2, values.shape[1]))
+                lo = max(start, 2)
+                basis[name][lo - 2:start + values.shape[0] - 2] = values[lo - start:] - mean[name]
             sq = (values - mean[name]) ** 2
             fields = field_of[start:start + values.shape[0]]
             for i in range(n_fields):

@@ -214,3 +214,21 @@ def test_permutation_gives_gaussian_kurtosis():
     r = np.array([model.sample(p).evaluate(xs)[0][2] for p in pts])
     kurt_k = (prob @ r ** 4) / (prob @ r ** 2) ** 2
     assert kurt_k.max() > 6.0
+
+
+def test_superposed_samples_equal_direct_runs():
+    """Linearity: y₀ + c @ basis equals running the sample itself (to round-off)."""
+    model = stationary_model(12, "log-linear")
+    basis: dict = {}
+    mean, var = pseudo_excitation_moments(sprung_mass_batch, model, batch_size=9, basis=basis)
+    pts = np.random.default_rng(8).random((5, model.n_dim))
+    direct = sprung_mass_batch([model.sample(p) for p in pts])
+    coeffs = [model.coefficients(p) for p in pts]
+    x = np.stack([c[0] for c in coeffs])
+    y = np.stack([c[1] for c in coeffs])
+    for name in ("z", "az"):
+        assert basis[name].shape == (24, N_STEPS + 1)
+        np.testing.assert_allclose(np.ones(24) @ basis[name] ** 2, var[name][0], rtol=1e-12)
+        sup = model.superpose(mean[name], basis[name], x, y)
+        np.testing.assert_allclose(sup, direct[name], rtol=0,
+                                   atol=1e-9 * np.abs(direct[name]).max())
