@@ -8,8 +8,8 @@ Run (monolithic engine; each study file is reused if present, so a rerun continu
 
 Steps (each a library call that the CLI also offers):
 
-1. PEM quadrature convergence: ``trainbridge pem --wavenumbers N`` for N = 50 … 600 and the
-   three spacings of ``[track] wavenumber_spacing``; the reference is log-linear with N = 600;
+1. PEM quadrature convergence: ``trainbridge pem --wavenumbers N`` for N = 25 … 300 and the
+   three spacings of ``[track] wavenumber_spacing``; the reference is log-linear with N = 300;
 2. the target study: random-function PDEM with ``2N + 1`` Θ points
    (``[track] representation = "random-function"``, ``trainbridge pdem``), SHF + GP (the paper's
    PDEM) and SHF Monte Carlo with as many points, each against PEM (``trainbridge compare``);
@@ -53,9 +53,9 @@ def _std(path: Path) -> dict[str, np.ndarray]:
 
 
 #: PEM runs of the quadrature study: spacing → wavenumber counts (the reference: the last).
-PEM_RUNS = {"log-linear": (50, 100, 150, 300, 600), "log": (50, 100, 150, 300),
-            "omega": (25, 50, 100, 150, 200, 300)}
-REFERENCE = "pem_log-linear600.h5"
+PEM_RUNS = {"log-linear": (50, 100, 150, 300), "log": (50, 100, 150),
+            "omega": (25, 50, 100, 150, 200)}
+REFERENCE = "pem_log-linear300.h5"
 
 
 def _complete(path: Path) -> bool:
@@ -232,6 +232,63 @@ def gaussian_mcs(rf, res: Path, n_samples: int, seed: int = 0, n_check: int = 8)
     return out
 
 
+def _deviation(mean, std, pem: Path) -> dict:
+    with h5py.File(pem, "r") as f:
+        out = {}
+        for c in CHANNELS:
+            em, es = f[f"channels/{c}/mean"][()], f[f"channels/{c}/std"][()]
+            out[c] = {"mean": float(np.max(np.abs(mean[c] - em)) / np.max(np.abs(em))),
+                      "std": float(np.max(np.abs(std[c] - es)) / np.max(es))}
+    return out
+
+
+def point_convergence(shf, rf, res: Path, pem: Path, m: int, common, settings,
+                      compute_missing: bool, sizes=(51, 101, 201, 301)) -> dict:
+    """Deviation from PEM against the number of points: SHF with MC, GP and Sobol points (engine
+    runs, reused from ``res``), and the random-function points with ``N = (n − 1)/2``
+    wavenumbers (the M = n points superposed on that N's PEM responses; n = m: the engine run
+    of the target study)."""
+    from orchestrator.interface import irregularity_model
+    from orchestrator.pem import pem_moments
+    from orchestrator.stochastic import compare_results, run_mcs, run_pdem
+
+    conv: dict = {"mc": {}, "shf-gp": {}, "shf-sobol": {}, "random-function": {}}
+    for n in sizes:
+        for name in ("mc", "shf-gp", "shf-sobol"):
+            path = res / (f"{name}_{n}.h5" if n == m else f"conv_{name}_{n}.h5")
+            if not _complete(path):
+                if not compute_missing:
+                    continue
+                if name == "mc":
+                    run_mcs(shf, out=path, n_samples=n, seed=1, settings=settings, **common)
+                else:
+                    run_pdem(shf, out=path, n_points=n, settings=settings, seed=1,
+                             point_set_name=name[4:], **common)
+            cmp = compare_results(path, pem)["channels"]
+            conv[name][n] = {c: {"mean": cmp[c]["mean_deviation"],
+                                 "std": cmp[c]["std_deviation"]} for c in CHANNELS}
+        n_rf = (n - 1) // 2
+        if n == m:
+            cmp = compare_results(res / f"random-function_{m}.h5", pem)["channels"]
+            conv["random-function"][n] = {c: {"mean": cmp[c]["mean_deviation"],
+                                              "std": cmp[c]["std_deviation"]} for c in CHANNELS}
+            continue
+        st = rf.with_overrides({"track.wavenumbers": n_rf})
+        model = irregularity_model(st)
+        basis: dict = {}
+        mean, _, _ = pem_moments(st, CHANNELS, basis=basis)
+        pts, prob = model.theta_points()
+        coeffs = [model.coefficients(p) for p in pts]
+        x, y = np.stack([k[0] for k in coeffs]), np.stack([k[1] for k in coeffs])
+        mo, so = {}, {}
+        for c in CHANNELS:
+            samples = model.superpose(mean[c], basis[c], x, y)
+            mo[c] = prob @ samples
+            so[c] = np.sqrt(prob @ (samples - mo[c]) ** 2)
+        conv["random-function"][n] = _deviation(mo, so, pem)
+    return conv
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -242,6 +299,8 @@ def main(argv=None) -> int:
     parser.add_argument("--mcs-samples", type=int, default=5000)
     parser.add_argument("--skip-convergence", action="store_true",
                         help="skip step 5 (the point-count convergence figure)")
+    parser.add_argument("--compute-missing", action="store_true",
+                        help="step 5: run the SHF studies not yet in --results (else skip them)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
@@ -305,29 +364,9 @@ def main(argv=None) -> int:
     Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
 
     if not args.skip_convergence:
-        conv: dict = {"mc": {}, "shf-gp": {}, "shf-sobol": {}, "random-function": {}}
-        for n_rf in (25, 50, 100, 150):
-            n = 2 * n_rf + 1
-            studies = {
-                "mc": lambda p: run_mcs(shf, out=p, n_samples=n, seed=1,
-                                        settings=moments_only, **common),
-                "shf-gp": lambda p: run_pdem(shf, out=p, n_points=n, point_set_name="gp",
-                                             settings=moments_only, **common),
-                "shf-sobol": lambda p: run_pdem(shf, out=p, n_points=n, point_set_name="sobol",
-                                                seed=1, settings=moments_only, **common),
-                "random-function": lambda p: run_pdem(
-                    rf.with_overrides({"track.wavenumbers": n_rf}), out=p,
-                    settings=moments_only, **common),
-            }
-            for name, fn in studies.items():
-                path = res / f"{name}_{m}.h5" if n == m else res / f"conv_{name}_{n}.h5"
-                if not _complete(path):
-                    fn(path)
-                cmp = compare_results(path, pem)["channels"]
-                conv[name][n] = {c: {"mean": cmp[c]["mean_deviation"],
-                                     "std": cmp[c]["std_deviation"]} for c in CHANNELS}
-        out["convergence_vs_pem"] = conv
-        _plot_convergence(conv, figs / "convergence_vs_pem.png")
+        out["convergence_vs_pem"] = point_convergence(shf, rf, res, pem, m, common,
+                                                      moments_only, args.compute_missing)
+        _plot_convergence(out["convergence_vs_pem"], figs / "convergence_vs_pem.png")
 
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
@@ -344,9 +383,11 @@ def _plot_convergence(conv: dict, path: Path) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), sharey=True)
     for ax, ch in zip(axes, TARGET):
         for name, rows in conv.items():
-            ns = sorted(rows)
-            ax.loglog(ns, [max(100 * rows[n][ch]["std"], 1e-6) for n in ns], "o-",
-                      label=f"{name} (std)")
+            ns = sorted(rows, key=int)
+            if not ns:
+                continue
+            ax.loglog([int(n) for n in ns], [max(100 * rows[n][ch]["std"], 1e-6) for n in ns],
+                      "o-", label=f"{name} (std)")
         ax.set_title(ch)
         ax.set_xlabel("number of representative points")
         ax.grid(alpha=0.3, which="both")

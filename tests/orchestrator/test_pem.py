@@ -172,3 +172,13 @@ def test_compare_refuses_other_study_and_same_method(pem_file, mcs_file, files, 
     assert main(["compare", str(mcs_file), str(other)]) == 2
     err = capsys.readouterr().err
     assert "different studies" in err and "train.speed_kmh = 250.0" in err and "260.0" in err
+
+
+@pytest.mark.parametrize("key, value", [("representation", "fourier"),
+                                        ("wavenumber_spacing", "cubic"),
+                                        ("wavenumbers", 0)])
+def test_bad_representation_settings_are_named(key, value):
+    from orchestrator.study import StudyError, load_study
+
+    with pytest.raises(StudyError, match=f"track.{key}"):
+        load_study(overrides={f"track.{key}": value})
