@@ -289,6 +289,50 @@ def point_convergence(shf, rf, res: Path, pem: Path, m: int, common, settings,
     return conv
 
 
+def permutation_spread(rf, n_seeds: int = 20, n_mcs: int = 5000, seed: int = 0) -> dict:
+    """Errors of the 301-point maxima quantiles over permutation seeds, and of MC-301 draws.
+
+    The Θ points of ``RandomFunctionModel(..., permutation_seed=PERMUTATION_SEED + s)``,
+    s = 0..n_seeds−1, and ``n_seeds`` random subsets of 301 of the Gaussian MCS samples, all
+    superposed on one PEM basis (the model is linear), against the full MCS's quantiles
+    (``np.quantile``, linear interpolation, for both sides).
+
+    Returns
+    -------
+    dict
+        ``seeds`` and ``mc301``: run → channel → relative quantile errors (3,).
+    """
+    from orchestrator.interface import irregularity_model
+    from orchestrator.pem import pem_moments
+    from pdem.points import mc_points
+    from pdem.random_function import PERMUTATION_SEED, RandomFunctionModel
+
+    model = irregularity_model(rf)
+    basis: dict = {}
+    mean, _, _ = pem_moments(rf, CHANNELS, basis=basis)
+    pts, _ = mc_points(n_mcs, model.n_dim, rng=seed)
+    cf = [model.coefficients(p) for p in pts]
+    x, y = np.stack([k[0] for k in cf]), np.stack([k[1] for k in cf])
+
+    def quantiles(mdl, c, xs, ys):
+        return np.quantile(np.abs(mdl.superpose(mean[c], basis[c], xs, ys)).max(axis=1),
+                           QUANTILES)
+
+    ref = {c: quantiles(model, c, x, y) for c in CHANNELS}
+    out: dict = {"seeds": {}, "mc301": {}}
+    for s in range(n_seeds):
+        m2 = RandomFunctionModel(model.base, model.n_wavenumbers, model.spacing,
+                                 permutation_seed=PERMUTATION_SEED + s)
+        xs, ys = m2.theta_coefficients(m2.exact_points)
+        out["seeds"][s] = {c: (quantiles(m2, c, xs, ys) / ref[c] - 1).tolist() for c in CHANNELS}
+    rng = np.random.default_rng(5)
+    for r in range(n_seeds):
+        idx = rng.choice(n_mcs, model.exact_points, replace=False)
+        out["mc301"][r] = {c: (quantiles(model, c, x[idx], y[idx]) / ref[c] - 1).tolist()
+                           for c in CHANNELS}
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -299,6 +343,8 @@ def main(argv=None) -> int:
     parser.add_argument("--mcs-samples", type=int, default=5000)
     parser.add_argument("--skip-convergence", action="store_true",
                         help="skip step 5 (the point-count convergence figure)")
+    parser.add_argument("--seed-spread", action="store_true",
+                        help="also the maxima quantiles over 20 permutation seeds and MC-301")
     parser.add_argument("--compute-missing", action="store_true",
                         help="step 5: run the SHF studies not yet in --results (else skip them)")
     args = parser.parse_args(argv)
@@ -363,6 +409,8 @@ def main(argv=None) -> int:
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
 
+    if args.seed_spread:
+        out["permutation_spread"] = permutation_spread(rf)
     if not args.skip_convergence:
         out["convergence_vs_pem"] = point_convergence(shf, rf, res, pem, m, common,
                                                       moments_only, args.compute_missing)
