@@ -58,6 +58,8 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "all": ("alignment", "cross_level", "vertical"),
 }
 PSD_NAMES = ("german-low", "german-high")
+#: ``[track] representation``: the paper's SHF, or the fixed-frequency random-function one.
+REPRESENTATIONS = ("shf", "random-function")
 #: At least this many time steps per period of the shortest excited wavelength (docs/model.md).
 STEPS_PER_SHORTEST_PERIOD = 20
 MAX_SPEED_KMH = 600.0
@@ -171,6 +173,9 @@ class TrackConfig:
     modulation_c: float
     transition_length: float
     seed: int
+    representation: str = "shf"
+    wavenumbers: int = 150
+    wavenumber_spacing: str = "log-linear"
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -557,6 +562,11 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         transition_length=_number(tk, "transition_length", "track", low=0.0, high=10000.0,
                                   low_open=False),
         seed=_number(tk, "seed", "track", low=0, high=2**63 - 1, low_open=False, integer=True),
+        representation=_choice(tk, "representation", "track", REPRESENTATIONS),
+        wavenumbers=_number(tk, "wavenumbers", "track", low=1, high=100000, low_open=False,
+                            integer=True),
+        wavenumber_spacing=_choice(tk, "wavenumber_spacing", "track",
+                                   ("log-linear", "log", "omega")),
     )
     if track.wavelength_max <= track.wavelength_min:
         raise StudyError("track.wavelength_max",
