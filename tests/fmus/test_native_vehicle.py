@@ -293,29 +293,39 @@ def test_static_wheel_load_and_positions(fmus, tmp_path):
 
 def _logged_driver(fmu, unzip):
     """A :class:`Driver` whose FMU logs into the returned list (FMPy's callback types)."""
+    messages = []
+    d = _unzipped_driver(fmu, unzip)
+    d.fmu.instantiate(callbacks=_callbacks(lambda status, text: messages.append(text)))
+    return d, messages
+
+
+def _callbacks(sink):
+    """FMI callbacks whose logger calls ``sink(status, message)`` (FMPy's callback types)."""
     from fmpy import calloc, free
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-    messages = []
-
     def log(env, name, status, category, message):
-        messages.append(message.decode())
+        sink(status, message.decode())
 
     cb = fmi2CallbackFunctions()
     cb.logger = fmi2CallbackLoggerTYPE(log)
     cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    return cb
+
+
+def _unzipped_driver(fmu, unzip):
+    """A :class:`Driver` on ``fmu`` extracted into ``unzip``, not instantiated yet."""
+    from fmpy import extract
+
     d = Driver.__new__(Driver)
     d.md = read_model_description(str(fmu))
     d.vr = {v.name: v.valueReference for v in d.md.modelVariables}
-    from fmpy import extract
-
     d.dir = extract(str(fmu), unzipdir=str(unzip))
     d.fmu = FMU2Slave(guid=d.md.guid, unzipDirectory=d.dir,
                       modelIdentifier=d.md.coSimulation.modelIdentifier, instanceName="car")
-    d.fmu.instantiate(callbacks=cb)
-    return d, messages
+    return d
 
 
 @pytest.mark.parametrize("name, value, expected", [
@@ -416,6 +426,139 @@ def test_get_set_and_serialized_state_roll_back_exactly(fmus, outputs, tmp_path)
     np.testing.assert_array_equal(third, after)
     d.fmu.freeFMUstate(state)
     d.fmu.freeFMUstate(restored)
+    d.free()
+
+
+# ---- start values from resources/start_values.json -----------------------------------------
+
+#: An extraction folder whose file URI needs percent-encoding (space, comma, %, non-ASCII).
+AWKWARD_DIR = "unzipped, 100% ü"
+
+
+def _speed(d):
+    return d.get(["speed"])[0]
+
+
+def test_start_values_file_sets_the_parameters_at_instantiate(fmus, outputs, tmp_path):
+    """A copy made by ``trainbridge export-ssp`` (tractor parameters, speed and x0 in its
+    resources/start_values.json), run with no parameter set by the host, equals the pythonfmu
+    Vehicle with the same parameters set by the host; fmi2Reset returns to the file's values."""
+    from orchestrator.ssp import fmu_with_start_values
+
+    params = tractor(speed=40.0, x0=5.0)
+    copy = tmp_path / "car1.fmu"
+    copy.write_bytes(fmu_with_start_values(fmus[1], params))
+    motion = rail_motion(500, H, seed=6)
+    d = Driver(copy, tmp_path / AWKWARD_DIR)  # FMPy passes file:///…/unzipped,%20100%25%20%C3%BC/…
+    d.start(inputs=np.zeros(36))
+    native = d.run(motion, outputs)
+    d.fmu.reset()
+    d.start(inputs=np.zeros(36))
+    again = d.run(motion, outputs)
+    d.free()
+    ref = Driver(fmus[0], tmp_path / "python")
+    ref.start(params, inputs=np.zeros(36))
+    python = ref.run(motion, outputs)
+    ref.free()
+    assert_same(native, python, outputs)
+    np.testing.assert_array_equal(again, native)
+    x = outputs.index("wheelset[1].x")
+    front_offset = (tractor()["L_c"] - 2 * tractor()["s"] - 2 * tractor()["d"]) / 2
+    assert native[-1, x] == pytest.approx(5.0 + 40.0 * 500 * H - front_offset, abs=1e-9)
+
+
+def _instantiate_at(d, location, records):
+    """``fmi2Instantiate`` with the resource location ``location`` (a str); the component or
+    None."""
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CoSimulation
+
+    d.fmu.callbacks = _callbacks(lambda status, text: records.append((status, text)))
+    d.fmu.component = d.fmu.fmi2Instantiate(b"car", fmi2CoSimulation, d.md.guid.encode(),
+                                            location.encode(), byref(d.fmu.callbacks),
+                                            False, False)
+    return d.fmu.component
+
+
+@pytest.mark.parametrize("form", ["file://localhost", "file:", "trailing slash"])
+def test_start_values_file_is_found_from_every_form_of_file_uri(fmus, tmp_path, form):
+    """FMI 2.0 §2.1: file:///path, file:/path and file://localhost/path, percent-encoded."""
+    d = _unzipped_driver(fmus[1], tmp_path / AWKWARD_DIR)
+    resources = Path(d.dir, "resources")
+    resources.mkdir(exist_ok=True)
+    (resources / "start_values.json").write_text('{"speed": 33.5}')
+    path = resources.as_uri()[len("file://"):]  # percent-encoded, starts with "/"
+    location = {"file://localhost": "file://localhost" + path, "file:": "file:" + path,
+                "trailing slash": resources.as_uri() + "/"}[form]
+    records = []
+    assert _instantiate_at(d, location, records), records
+    assert _speed(d) == 33.5
+    d.free()
+
+
+def test_resource_location_that_is_no_local_file_is_a_warning(fmus, tmp_path):
+    """No file to read there: the model description's start values, and a logged warning."""
+    d = _unzipped_driver(fmus[1], tmp_path / "u")
+    records = []
+    assert _instantiate_at(d, "http://example.org/car/resources", records)
+    assert any(status == 1 and "is not a local file URI" in text for status, text in records)
+    default = next(v.start for v in d.md.modelVariables if v.name == "speed")
+    assert _speed(d) == float(default)
+    d.free()
+
+
+@pytest.mark.parametrize("location, expected", [
+    ("file:/bad%zzescape/resources", "bad percent-encoding"),
+    ("file:/truncated%4", "bad percent-encoding"),
+    ("file:/nul%00byte", "bad percent-encoding"),
+    ("file:relative/resources", "is not an absolute file URI"),
+    ("file:/" + "a" * 5000, "fmuResourceLocation is longer than 4096 bytes"),
+])
+def test_malformed_resource_location_fails_instantiate(fmus, tmp_path, location, expected):
+    d = _unzipped_driver(fmus[1], tmp_path / "u")
+    records = []
+    assert _instantiate_at(d, location, records) is None
+    assert any(status == 3 and expected in text for status, text in records), records
+
+
+@pytest.mark.parametrize("content, expected", [
+    (b'{"speed": 40,}', "syntax error at byte 13"),
+    (b'{"speed": 4', "syntax error at byte 11"),
+    (b'{"speed": 40} x', "syntax error at byte 14"),
+    (b'{"speed": 0x10}', "syntax error at byte 11"),
+    (b"[40]", "syntax error at byte 0"),
+    (b"", "syntax error at byte 0"),
+    (b'{"speed": "fast"}', "the value of speed is not a number"),
+    (b'{"speed": NaN}', "the value of speed is not a number"),
+    (b'{"k1z": 1e999}', "k1z must be finite, got inf"),
+    (b'{"wheelset[1].Fz": 1.0}', "wheelset[1].Fz is not a parameter of this FMU"),
+    (b'{"no_such": 1.0}', "no_such is not a parameter of this FMU"),
+    (b'{"speed": 40}\x00', "contains a NUL byte"),
+    (b"{" + b" " * 70_000 + b"}", "is larger than 65536 bytes"),
+    (None, "cannot read"),  # start_values.json is a directory
+])
+def test_malformed_start_values_file_fails_instantiate_with_a_message(fmus, tmp_path, content,
+                                                                     expected):
+    """Not a flat JSON object of finite numbers naming parameters: fmi2Instantiate returns NULL
+    after logging why (an error the host sees), and the library stays usable."""
+    d = _unzipped_driver(fmus[1], tmp_path / "u")
+    resources = Path(d.dir, "resources")
+    resources.mkdir(exist_ok=True)
+    target = resources / "start_values.json"
+    if content is None:
+        target.mkdir()
+    else:
+        target.write_bytes(content)
+    records = []
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        d.fmu.instantiate(callbacks=_callbacks(lambda status, text: records.append((status, text))))
+    assert any(status == 3 and expected in text for status, text in records), records
+    if content is None:
+        target.rmdir()
+    target.write_text('{"speed": 40}')  # the same library, a good file: instantiates
+    d.fmu.instantiate(callbacks=_callbacks(lambda status, text: records.append((status, text))))
+    assert _speed(d) == 40.0
     d.free()
 
 

@@ -12,8 +12,13 @@
  *   from the current one by more than a relative 1e-9 rebuilds the Newmark constants;
  * - a non-finite value, an unknown value reference, setting an output or a fixed parameter after
  *   initialization, a bad parameter or a bad step size returns fmi2Error and logs a message that
- *   names the variable. Nothing here aborts the host.
+ *   names the variable. Nothing here aborts the host;
+ * - fmi2Instantiate takes parameter start values from <resources>/start_values.json when the FMU
+ *   carries one (a copy made by `trainbridge export-ssp`), as if the host had set them; fmi2Reset
+ *   returns to them. A file that cannot be read or applied fails fmi2Instantiate with a message.
  */
+#include <errno.h>
+#include <locale.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -27,6 +32,9 @@
 #define H_DEFAULT 1e-3
 #define H_REL_TOL 1e-9
 #define STATE_MAGIC 0x54425645484e3031ULL /* "TBVEHN01" */
+#define START_VALUES_FILE "start_values.json"
+#define START_VALUES_MAX_BYTES 65536 /* the file of a car is about 1 kB */
+#define PATH_MAX_BYTES 4096
 
 enum { KIND_PARAMETER = 0, KIND_INPUT = 1, KIND_OUTPUT = 2 };
 enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED };
@@ -44,6 +52,8 @@ typedef struct {
 
 typedef struct {
     InstanceData d;
+    double start[TB_N_REALS]; /* start values: the model description's, then start_values.json */
+    int file_starts;          /* start_values.json was applied */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -162,10 +172,241 @@ static fmi2Status start(Instance *inst) {
     return fmi2OK;
 }
 
-static void restart_data(InstanceData *d) {
+static void restart_data(Instance *inst) {
+    InstanceData *d = &inst->d;
     memset(d, 0, sizeof(*d));
-    memcpy(d->r, TB_REAL_START, sizeof(d->r));
+    memcpy(d->r, inst->start, sizeof(d->r));
+    d->stale = inst->file_starts; /* the outputs in TB_REAL_START are those of the defaults */
     d->phase = PHASE_INSTANTIATED;
+}
+
+/* ---- start values from resources/start_values.json ---------------------------------------- */
+
+/* The file path of the FMI 2.0 resource URI `uri` (file:///path, file:/path, file://localhost/path;
+ * percent-encoded octets decoded; on Windows file:///C:/x gives C:/x) joined with `file`, into `out`.
+ * Returns 0, or 1 if `uri` is not a local file URI, or -1 (message in `text`) if it is malformed
+ * or too long. */
+static int resource_path(const char *uri, const char *file, char *out, size_t size, char *text,
+                         size_t text_size) {
+    const char *p;
+    size_t n = 0, len;
+    if (strncmp(uri, "file:", 5) != 0) return 1;
+    p = uri + 5;
+    if (strncmp(p, "//", 2) == 0) { /* an authority: empty or localhost */
+        p += 2;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+        if (*p != '/') return 1;
+    }
+    if (*p != '/') {
+        snprintf(text, text_size, "fmuResourceLocation %s is not an absolute file URI", uri);
+        return -1;
+    }
+#ifdef _WIN32
+    if (((p[1] >= 'A' && p[1] <= 'Z') || (p[1] >= 'a' && p[1] <= 'z')) && p[2] == ':')
+        p++; /* a drive letter: /C:/x is C:/x */
+#endif
+    while (*p) {
+        int c = (unsigned char)*p;
+        if (c == '%') {
+            int k, v = 0;
+            for (k = 1; k <= 2 && v >= 0; k++) { /* stops at a NUL: never reads past it */
+                int h = (unsigned char)p[k];
+                v = 16 * v + (h >= '0' && h <= '9'   ? h - '0'
+                              : h >= 'a' && h <= 'f' ? h - 'a' + 10
+                              : h >= 'A' && h <= 'F' ? h - 'A' + 10
+                                                     : -256);
+            }
+            if (v <= 0) {
+                snprintf(text, text_size, "fmuResourceLocation %s: bad percent-encoding", uri);
+                return -1;
+            }
+            c = v;
+            p += 3;
+        } else {
+            p++;
+        }
+        if (n + 1 >= size) break;
+        out[n++] = (char)c;
+    }
+    len = strlen(file);
+    if (*p || n + 1 + len + 1 > size) {
+        snprintf(text, text_size, "fmuResourceLocation is longer than %lu bytes",
+                 (unsigned long)size);
+        return -1;
+    }
+    if (n == 0 || out[n - 1] != '/') out[n++] = '/';
+    memcpy(out + n, file, len + 1);
+    return 0;
+}
+
+static const char *skip_ws(const char *p) {
+    while (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r') p++;
+    return p;
+}
+
+/* A JSON string at p (after the opening quote) into out; returns the end, or NULL. Names of
+ * variables are ASCII: the escapes \" \\ \/ are accepted, other escapes and controls are not. */
+static const char *json_string(const char *p, char *out, size_t size) {
+    size_t n = 0;
+    while (*p && *p != '"') {
+        char c = *p++;
+        if ((unsigned char)c < 0x20) return NULL;
+        if (c == '\\') {
+            c = *p++;
+            if (c != '"' && c != '\\' && c != '/') return NULL;
+        }
+        if (n + 1 >= size) return NULL;
+        out[n++] = c;
+    }
+    if (*p != '"') return NULL;
+    out[n] = '\0';
+    return p + 1;
+}
+
+/* A JSON number at p into *value; returns its end, or NULL if p is not one (JSON grammar). */
+static const char *json_number(const char *p, double *value) {
+    const char *q = p;
+    char buf[64], *end;
+    const char *point = localeconv()->decimal_point; /* strtod follows the host's locale */
+    size_t n = 0, k;
+    if (*q == '-') q++;
+    if (*q == '0') q++;
+    else if (*q >= '1' && *q <= '9') while (*q >= '0' && *q <= '9') q++;
+    else return NULL;
+    if (*q == '.') {
+        q++;
+        if (!(*q >= '0' && *q <= '9')) return NULL;
+        while (*q >= '0' && *q <= '9') q++;
+    }
+    if (*q == 'e' || *q == 'E') {
+        q++;
+        if (*q == '+' || *q == '-') q++;
+        if (!(*q >= '0' && *q <= '9')) return NULL;
+        while (*q >= '0' && *q <= '9') q++;
+    }
+    for (; p < q; p++) {
+        const char *piece = *p == '.' ? point : NULL;
+        size_t len = piece ? strlen(piece) : 1;
+        if (n + len + 1 > sizeof(buf)) return NULL;
+        for (k = 0; k < len; k++) buf[n++] = piece ? piece[k] : *p;
+    }
+    buf[n] = '\0';
+    *value = strtod(buf, &end);
+    return *end == '\0' ? q : NULL;
+}
+
+/* Apply the flat JSON object `text` (name -> number) to the parameters in `start`; 0, or -1 with
+ * a message in `msg`. Nothing is applied unless the whole object is valid. */
+static int apply_start_values(const char *text, double *start, char *msg, size_t size) {
+    double values[TB_N_REALS];
+    int set[TB_N_REALS] = {0};
+    const char *p = skip_ws(text), *end;
+    char name[128];
+    int i;
+#define EXPECT(ch) do { if (*p != (ch)) goto syntax; p++; } while (0)
+    EXPECT('{');
+    p = skip_ws(p);
+    if (*p == '}') {
+        p++;
+    } else {
+        for (;;) {
+            double value;
+            EXPECT('"');
+            if (!(end = json_string(p, name, sizeof(name)))) goto syntax;
+            p = skip_ws(end);
+            EXPECT(':');
+            p = skip_ws(p);
+            if (!(end = json_number(p, &value))) {
+                snprintf(msg, size, START_VALUES_FILE ": the value of %s is not a number", name);
+                return -1;
+            }
+            p = skip_ws(end);
+            for (i = 0; i < TB_N_REALS && strcmp(TB_REAL_NAMES[i], name) != 0; i++) continue;
+            if (i == TB_N_REALS || TB_REAL_KIND[i] != KIND_PARAMETER) {
+                snprintf(msg, size, START_VALUES_FILE ": %s is not a parameter of this FMU", name);
+                return -1;
+            }
+            if (!isfinite(value)) {
+                snprintf(msg, size, START_VALUES_FILE ": %s must be finite, got %g", name, value);
+                return -1;
+            }
+            values[i] = value;
+            set[i] = 1;
+            if (*p != ',') break;
+            p = skip_ws(p + 1);
+        }
+        EXPECT('}');
+    }
+#undef EXPECT
+    p = skip_ws(p);
+    if (*p != '\0') goto syntax;
+    for (i = 0; i < TB_N_REALS; i++)
+        if (set[i]) start[i] = values[i];
+    return 0;
+syntax:
+    snprintf(msg, size, START_VALUES_FILE ": not a flat JSON object of numbers (syntax error at "
+             "byte %ld)", (long)(p - text));
+    return -1;
+}
+
+/* Read <fmuResourceLocation>/start_values.json into inst->start if it exists: 0, or -1 after
+ * logging why the file cannot be used. */
+static int read_start_values(Instance *inst, const char *location) {
+    char path[PATH_MAX_BYTES], text[PATH_MAX_BYTES + 128];
+    char *data;
+    size_t n;
+    FILE *fh;
+    int found;
+    if (!location || !*location) return 0;
+    found = resource_path(location, START_VALUES_FILE, path, sizeof(path), text, sizeof(text));
+    if (found < 0) {
+        error(inst, "%s", text);
+        return -1;
+    }
+    if (found > 0) {
+        log_message(inst, fmi2Warning, "logStatusWarning",
+                    "fmuResourceLocation %s is not a local file URI: " START_VALUES_FILE
+                    " is not read, the parameters start from the model description's defaults",
+                    location);
+        return 0;
+    }
+    errno = 0;
+    fh = fopen(path, "rb");
+    if (!fh) {
+#ifdef ENOENT
+        if (errno == ENOENT) return 0;
+#endif
+        error(inst, "cannot open %s: %s", path, strerror(errno));
+        return -1;
+    }
+    data = (char *)malloc(START_VALUES_MAX_BYTES + 1);
+    if (!data) {
+        fclose(fh);
+        error(inst, "out of memory reading %s", path);
+        return -1;
+    }
+    n = fread(data, 1, START_VALUES_MAX_BYTES + 1, fh);
+    if (ferror(fh) || n > START_VALUES_MAX_BYTES || memchr(data, '\0', n)) {
+        int failed = ferror(fh);
+        fclose(fh);
+        free(data);
+        if (failed) error(inst, "cannot read %s", path);
+        else if (n > START_VALUES_MAX_BYTES)
+            error(inst, "%s is larger than %d bytes", path, START_VALUES_MAX_BYTES);
+        else error(inst, "%s contains a NUL byte", path);
+        return -1;
+    }
+    fclose(fh);
+    data[n] = '\0';
+    if (apply_start_values(data, inst->start, text, sizeof(text))) {
+        free(data);
+        error(inst, "%s (%s)", text, path);
+        return -1;
+    }
+    free(data);
+    inst->file_starts = 1;
+    log_message(inst, fmi2OK, "logAll", "parameter start values read from %s", path);
+    return 0;
 }
 
 #define CHECK_INSTANCE(c)                         \
@@ -192,7 +433,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
     Instance *inst;
-    (void)fmuResourceLocation;
     (void)visible;
     if (!functions || !functions->logger) return NULL;
     if (fmuType != fmi2CoSimulation) {
@@ -219,7 +459,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         }
         strcpy(inst->name, instanceName);
     }
-    restart_data(&inst->d);
+    memcpy(inst->start, TB_REAL_START, sizeof(inst->start));
+    if (read_start_values(inst, fmuResourceLocation)) {
+        free(inst->name);
+        free(inst);
+        return NULL;
+    }
+    restart_data(inst);
     log_message(inst, fmi2OK, "logAll", "instantiated (native C vehicle)");
     return inst;
 }
@@ -274,7 +520,7 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2Reset(fmi2Component c) {
     CHECK_INSTANCE(c);
-    restart_data(&inst->d);
+    restart_data(inst);
     return fmi2OK;
 }
 
