@@ -17,6 +17,21 @@ def fmu_dir(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="session")
+def native_fmu_dir(tmp_path_factory, fmu_dir):
+    """``fmu_dir``'s two FMUs and ``VehicleNative.fmu`` compiled from its ``Vehicle.fmu`` (needs
+    CMake and a C compiler: callers mark themselves with ``fmus.native.compiler_available``)."""
+    import shutil
+
+    from fmus.native import build_native_vehicle
+
+    out = tmp_path_factory.mktemp("fmus_with_native")
+    for name in ("Vehicle.fmu", "Bridge.fmu"):
+        shutil.copy2(fmu_dir / name, out / name)
+    build_native_vehicle(out, out / "Vehicle.fmu")
+    return out
+
+
 #: The default study (the paper's 8-car ICE-3 at 240 km/h over three spans), smooth rail: the
 #: case the cross-engine figures of docs/validation.md are measured on (about 6000 steps).
 DEFAULT_SMOOTH = {"track.irregularity": "none",

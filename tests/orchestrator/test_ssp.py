@@ -5,6 +5,10 @@ end of the previous step (zero-order hold); orchestrator's ``jacobi`` mirrors th
 the three must agree to round-off: the bound is 1e-9 of peak (measured: about 1e-12). The ecos
 command line (a C++ host, no option besides the step) writes its CSV with six decimals, so its run
 is checked to the CSV's precision (5e-7 absolute).
+
+Each check runs on an export with pythonfmu vehicles and on one with native (C) vehicles, each
+against the jacobi run of the same vehicles: the hosts set no start values, so the cars reach the
+study's parameters only through the start values the FMU copies carry.
 """
 
 import csv
@@ -18,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmus.native import compiler_available
 from orchestrator.cli import main
 from orchestrator.cosim import CosimEngine
 from orchestrator.study import load_study
@@ -29,21 +34,35 @@ PROBES = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
           "bridge.span1.mid.az": ("bridge", "span[1].mid.az")}
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory, fmu_dir):
-    """``(ssp path, jacobi result, n_steps, h)`` of the one-car short study."""
-    tmp = tmp_path_factory.mktemp("ssp")
+_NO_COMPILER = compiler_available()
+
+
+@pytest.fixture(scope="module", params=[
+    "python", pytest.param("native", marks=pytest.mark.skipif(
+        bool(_NO_COMPILER), reason=f"no native build tools: {_NO_COMPILER}"))])
+def exported(request, tmp_path_factory, fmu_dir):
+    """``(ssp path, jacobi result, n_steps, h)`` of the one-car short study, with the vehicle
+    FMU ``request.param`` (``engine.vehicle_fmu``: ``"python"`` or ``"native"``)."""
+    kind = request.param
+    fmus = request.getfixturevalue("native_fmu_dir") if kind == "native" else fmu_dir
+    tmp = tmp_path_factory.mktemp(f"ssp_{kind}")
     cfg = tmp / "study.toml"
-    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n'
+                   f'[engine]\nvehicle_fmu = "{kind}"\n')
     ssp = tmp / "train_bridge.ssp"
-    assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(fmu_dir),
+    assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(fmus),
                  "--out", str(ssp)]) == 0
-    engine = CosimEngine(load_study(overrides=SHORT), fmu_dir=fmu_dir, coupling="jacobi")
+    with zipfile.ZipFile(ssp) as z, zipfile.ZipFile(z.open("resources/car1.fmu")) as car:
+        identifier = "VehicleNative" if kind == "native" else "Vehicle"
+        assert f'modelIdentifier="{identifier}"' in car.read("modelDescription.xml").decode()
+    study = load_study(overrides={**SHORT, "engine.vehicle_fmu": kind})
+    engine = CosimEngine(study, fmu_dir=fmus, coupling="jacobi")
     try:
         ref = engine.run(None)
         n_steps, h = engine.grid.n_steps, engine.grid.h
     finally:
         engine.close()
+    assert ref.meta["vehicle_fmu"] == kind
     return ssp, ref, n_steps, h
 
 
