@@ -18,9 +18,14 @@ ordering.
 Parameters reach every reader. Each component's parameters are a ``ParameterBinding`` (one set
 named ``trainbridge`` in every component, values with their units, Integer parameters as
 ``ssv:Integer``) and parameter connectors; and each component's FMU copy carries the same values as
-the start values of its model description, because the bindings are not applied by every reader
-without an option (ecos 0.7 applies a set only when ``--parameterSet`` names it). Connectors carry
-the FMU variables' units, defined in ``ssd:Units``.
+the start values of its model description and in ``resources/start_values.json``, because the
+bindings are not applied by every reader without an option (ecos 0.7 applies a set only when
+``--parameterSet`` names it, and sets no start values itself). The project's FMUs read that file
+when they are instantiated: the pythonfmu vehicle and bridge, and the native C vehicle
+(``fmus/vehicle/native/fmi2.c``). A user's FMU of ``[train.fmus]`` gets the same copy, but its
+binary need not read either: in a host that applies no parameter set it may run with its own
+defaults, so name the set (``ecos simulate --parameterSet trainbridge``) for such a system.
+Connectors carry the FMU variables' units, defined in ``ssd:Units``.
 """
 
 from __future__ import annotations
