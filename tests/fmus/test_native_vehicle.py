@@ -449,7 +449,7 @@ def test_start_values_file_sets_the_parameters_at_instantiate(fmus, outputs, tmp
     copy = tmp_path / "car1.fmu"
     copy.write_bytes(fmu_with_start_values(fmus[1], params))
     motion = rail_motion(500, H, seed=6)
-    d = Driver(copy, tmp_path / AWKWARD_DIR)  # FMPy passes file:///…/unzipped,%20100%25%20%C3%BC/…
+    d = Driver(copy, tmp_path / AWKWARD_DIR)  # file:///…/unzipped,%20100%25%20%C3%BC/…
     d.start(inputs=np.zeros(36))
     native = d.run(motion, outputs)
     d.fmu.reset()

@@ -183,9 +183,9 @@ static void restart_data(Instance *inst) {
 /* ---- start values from resources/start_values.json ---------------------------------------- */
 
 /* The file path of the FMI 2.0 resource URI `uri` (file:///path, file:/path, file://localhost/path;
- * percent-encoded octets decoded; on Windows file:///C:/x gives C:/x) joined with `file`, into `out`.
- * Returns 0, or 1 if `uri` is not a local file URI, or -1 (message in `text`) if it is malformed
- * or too long. */
+ * percent-encoded octets decoded; on Windows file:///C:/x gives C:/x) joined with `file`, into
+ * `out`. Returns 0, or 1 if `uri` is not a local file URI, or -1 (message in `text`) if it is
+ * malformed or too long. */
 static int resource_path(const char *uri, const char *file, char *out, size_t size, char *text,
                          size_t text_size) {
     const char *p;
