@@ -484,7 +484,8 @@ def test_a_killed_rerun_with_another_grid_is_marked_and_finished(pdem_file, stud
     with h5py.File(out, "r") as f:
         assert all(f[f"channels/{n}/pdf_grid"].shape == (31,) for n in f["channels"])
         assert f.attrs["statistics_complete"]
-    assert main(["compare", str(out), str(pdem_file)]) == 0
+    # final again: plot takes it (compare of two PDEM files is refused as same-method since PEM)
+    assert main(["plot", str(out), "--out", str(tmp_path / "figs_final")]) == 0
 
 
 # --------------------------------------------------------------------------------------------
