@@ -89,7 +89,7 @@ def _cmd_pem(args) -> int:
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
         if args.channels else None
     outcome = run_pem(study, out=args.out, n_wavenumbers=args.wavenumbers, channels=channels,
-                      progress=not args.quiet)
+                      progress=not args.quiet, overwrite=args.overwrite)
     print(f"pem: {outcome.n_wavenumbers} wavenumbers per field, {outcome.n_columns} columns "
           f"in {outcome.wall_time:.1f} s")
     print(f"wrote {outcome.path}")
@@ -255,7 +255,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Pseudo-excitation method: the model is linear in the irregularity, so the "
                     "mean is the smooth-rail run and Var y(t) = sum_k G(W_k) dW |y_k(t)|^2, "
                     "y_k the response to the pseudo-irregularity Phi(x) exp(i W_k x) (cosine and "
-                    "sine as two columns of one monolithic batch; uniform midpoints on the band; "
+                    "sine as two columns of one monolithic batch; midpoints of the band's cells, "
+                    "[track] wavenumber_spacing, log-linear by default; "
                     "independent fields add). Writes the pdem layout with mean and std per "
                     "channel and method = 'pem'.",
         epilog="Examples:\n"
@@ -273,7 +274,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--channels", default=None, metavar="LIST",
                    help="comma-separated channel names or patterns (default: "
                         "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,car1.body.z)")
-    p.add_argument("--out", required=True, metavar="FILE.h5", help="result file (replaced)")
+    p.add_argument("--out", required=True, metavar="FILE.h5",
+                   help="result file (an earlier PEM result there is replaced)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="also replace a PDEM/MCS study or a foreign file at --out")
     p.set_defaults(func=_cmd_pem, fmu_dir=None)
 
     p = sub.add_parser(

@@ -23,7 +23,9 @@ and ``wavenumber_weights`` ``(N,)`` [rad/m].
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +35,8 @@ import numpy as np
 from .interface import fixed_frequency_model
 from .layout import time_grid
 from .observers import channel_catalogue
-from .results import ResultWriter
+from .filelock import output_lock, temporary_path
+from .results import ResultWriter, check_replaceable
 from .study import Study, StudyError
 
 logger = logging.getLogger(__name__)
@@ -142,20 +145,24 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
 
 
 def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
-            channels=None, progress: bool = True) -> PemOutcome:
+            channels=None, progress: bool = True, overwrite: bool = False) -> PemOutcome:
     """``trainbridge pem``: exact mean and std of the stochastic channels, written to ``out``.
 
     Parameters
     ----------
     study : Study
     out : str or Path
-        Result file (``.h5``), replaced if it exists (a PEM run is one integration).
+        Result file (``.h5``), written whole under a temporary name and renamed into place; an
+        existing PEM or single-run file is replaced, a PDEM/MCS or foreign file only with
+        ``overwrite``.
     n_wavenumbers : int, optional
         N per field; default ``[track] wavenumbers``.
     channels : sequence of str, optional
         Names or patterns; default :data:`orchestrator.stochastic.DEFAULT_CHANNELS`.
     progress : bool
         Log the progress.
+    overwrite : bool
+        Replace a PDEM/MCS or foreign file at ``out``.
 
     Returns
     -------
@@ -184,23 +191,33 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     meta = {"method": "pem", "point_set": "none", "n_samples": 1, "point_seed": -1,
             "n_wavenumbers": model.n_wavenumbers, "quadrature": f"midpoint-{model.spacing}",
             "samples_wall_time": wall, "statistics_wall_time": 0.0}
-    writer = ResultWriter(path, study_toml=study.toml_text, engine="monolithic",
-                          coupling="monolithic", time=grid.times,
-                          front_position=grid.front_positions,
-                          channels={c: (catalogue[c].unit, catalogue[c].description)
-                                    for c in names},
-                          n_samples=1, attrs=meta, resume=False)
-    try:
-        writer.write_sample(0, mean)
-        writer.write_array("wavenumbers", model.omegas)
-        writer.write_array("wavenumber_weights", model.weights)
-        for name in names:
-            var = variance[name]
-            writer.write_statistics(name, mean=mean[name], std=np.sqrt(var.sum(axis=0)),
-                                    variance_by_field=var)
-            writer.set_attrs(f"channels/{name}/variance_by_field", fields=";".join(model.fields))
-        writer._t_open = time.perf_counter() - wall
-    finally:
-        writer.close()
+    key = json.dumps({"method": "pem", "n_wavenumbers": model.n_wavenumbers,
+                      "quadrature": meta["quadrature"]}, sort_keys=True)
+    with output_lock(path, "--out"):
+        check_replaceable(path, overwrite, command="pem", replaceable=("pem",))
+        tmp = temporary_path(path)  # written whole, then renamed into place
+        writer = ResultWriter(tmp, study_toml=study.stored_toml_text, engine="monolithic",
+                              coupling="monolithic", time=grid.times,
+                              front_position=grid.front_positions,
+                              channels={c: (catalogue[c].unit, catalogue[c].description)
+                                        for c in names},
+                              n_samples=1, attrs=meta, resume=False)
+        try:
+            writer.write_sample(0, mean)
+            writer.write_array("wavenumbers", model.omegas)
+            writer.write_array("wavenumber_weights", model.weights)
+            writer.set_attrs(statistics_settings=key, statistics_complete=False)
+            for name in names:
+                var = variance[name]
+                writer.seal(name)
+                writer.swap_statistics(
+                    name, {"mean": mean[name], "std": np.sqrt(var.sum(axis=0)),
+                           "variance_by_field": var},
+                    {"variance_by_field": {"fields": ";".join(model.fields)}}, key)
+            writer.set_attrs(statistics_complete=True)
+            writer._t_open = time.perf_counter() - wall
+        finally:
+            writer.close()
+        os.replace(tmp, path)
     return PemOutcome(path=path, n_wavenumbers=model.n_wavenumbers,
                       n_columns=2 * model.n_total + 2, wall_time=wall)

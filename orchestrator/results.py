@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .filelock import temporary_path
+from .study import StudyError
 
 logger = logging.getLogger(__name__)
 
@@ -447,6 +448,31 @@ def check_result_file(path: str | Path, setting: str = "FILE", *,
                     "(a run was stopped during its statistics phase, or never reached it); "
                     "rerun the same pdem/mcs command to finish them")
     return attrs
+
+
+def check_replaceable(path: Path, overwrite: bool, command: str = "run",
+                      replaceable: tuple = ()) -> None:
+    """Refuse to replace anything but a single-run result (or a file of a method in
+    ``replaceable``) without ``overwrite``; ``command`` names the command in the message."""
+    if overwrite or not path.exists():
+        return
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            method = f.attrs.get("method")
+            ours = "study" in f.attrs and "channels" in f
+    except OSError:
+        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
+                                  "pass --overwrite to replace it, or choose another --out") \
+            from None
+    if method is not None and method not in replaceable:
+        raise StudyError("--out", f"{path} holds a {str(method).upper()} study; `{command}` "
+                                  "would replace it: pass --overwrite to do so, or choose "
+                                  "another --out")
+    if not ours:
+        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
+                                  "pass --overwrite to replace it, or choose another --out")
 
 
 def write_run(path: str | Path, result, study_toml: str,

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .engines import RunResult, make_engine
 from .interface import irregularity_sample
-from .results import write_run
+from .results import check_replaceable, write_run
 from .study import Study, StudyError
 
 logger = logging.getLogger(__name__)
@@ -28,29 +28,6 @@ class RunOutcome:
     result: RunResult
     path: Path
     figures: list[Path] = field(default_factory=list)
-
-
-def _check_replaceable(path: Path, overwrite: bool) -> None:
-    """Refuse to replace anything but a single-run result without ``overwrite``."""
-    if overwrite or not path.exists():
-        return
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            method = f.attrs.get("method")
-            ours = "study" in f.attrs and "channels" in f
-    except OSError:
-        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
-                                  "pass --overwrite to replace it, or choose another --out") \
-            from None
-    if method is not None:
-        raise StudyError("--out", f"{path} holds a {str(method).upper()} study; `run` would "
-                                  "replace it: pass --overwrite to do so, or choose another "
-                                  "--out")
-    if not ours:
-        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
-                                  "pass --overwrite to replace it, or choose another --out")
 
 
 def run_once(study: Study, *, out: str | Path, seed: int | None = None,
@@ -99,7 +76,7 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
     check_budget(estimate(study), steps=step_setting(study), out=path)
     fmus = fmu_record(study, None, fmu_dir)
     with output_lock(path, "--out"):
-        _check_replaceable(path, overwrite)
+        check_replaceable(path, overwrite)
         return _run_once_locked(study, path, seed, plot_dir, progress, fmu_dir, fmus)
 
 
