@@ -41,7 +41,33 @@ DEFAULT_CONTACTS = 32
 logger = logging.getLogger(__name__)
 
 
-def _stage(name: str, stage: Path, options: dict[str, object]) -> Path:
+#: The FMI 2 adapter's source text → its FMI 3.0 form (see :func:`fmi3_adapter_source`).
+_FMI3_EDITS = (
+    ("from pythonfmu import Fmi2Slave", "from pythonfmu3 import Fmi3Slave"),
+    ("from pythonfmu.default_experiment import", "from pythonfmu3.default_experiment import"),
+    ("\nFMI_VERSION = 2\n", "\nFMI_VERSION = 3\n"),
+)
+
+
+def fmi3_adapter_source(name: str) -> str:
+    """The FMI 3.0 adapter of FMU ``name``: ``fmus/<name>/tb_<name>_slave.py`` on pythonfmu3.
+
+    One adapter serves both versions: its class differs only in the base (``Fmi2Slave`` or
+    ``Fmi3Slave``) and in ``FMI_VERSION``, which selects the pythonfmu3 variable types in
+    :class:`~fmus.slave_support.RealTable`. The base is named in the source text, not chosen at
+    import time, because pythonfmu3's binary finds the slave class by a regular expression on the
+    line ``class <Name>(... Fmi3Slave ...):`` of the script. Each edit must apply (else
+    ``RuntimeError``), so a change to the adapter cannot silently leave an FMI 2 base behind.
+    """
+    text = (HERE / name / f"tb_{name}_slave.py").read_text()
+    for old, new in _FMI3_EDITS:
+        if old not in text:
+            raise RuntimeError(f"tb_{name}_slave.py lacks {old.strip()!r}: cannot derive FMI 3.0")
+        text = text.replace(old, new)
+    return text.replace("Fmi2Slave", "Fmi3Slave")
+
+
+def _stage(name: str, stage: Path, options: dict[str, object], fmi: int = 2) -> Path:
     """Copy the adapter and a private package for FMU ``name`` into ``stage``; return the script."""
     script_name = f"tb_{name}_slave.py"
     source_dir = HERE / name
@@ -61,17 +87,28 @@ def _stage(name: str, stage: Path, options: dict[str, object]) -> Path:
         )
     (stage / "README.md").write_text((source_dir / "README.md").read_text())
     script = stage / script_name
-    shutil.copy2(source_dir / script_name, script)
+    if fmi == 3:
+        script.write_text(fmi3_adapter_source(name))
+    else:
+        shutil.copy2(source_dir / script_name, script)
     return script
 
 
-def _build_one(name: str, out_dir: Path, options: dict[str, object], handle_state: bool) -> Path:
-    from pythonfmu import FmuBuilder
+def _build_one(name: str, out_dir: Path, options: dict[str, object], handle_state: bool,
+               fmi: int = 2) -> Path:
+    if fmi == 3:
+        from pythonfmu3 import FmuBuilder
+
+        state_option = {"canGetAndSetFMUState": handle_state}
+    else:
+        from pythonfmu import FmuBuilder
+
+        state_option = {"canGetAndSetFMUstate": handle_state}
 
     with tempfile.TemporaryDirectory(prefix=f"tb_{name}_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        script = _stage(name, stage, options)
+        script = _stage(name, stage, options, fmi)
         lib = stage / f"tb_{name}_lib"
         docs = Path(tmp) / "documentation"
         docs.mkdir()
@@ -86,14 +123,14 @@ def _build_one(name: str, out_dir: Path, options: dict[str, object], handle_stat
                 dest=out_dir,
                 project_files=[lib],
                 documentation_folder=docs,
-                canGetAndSetFMUstate=handle_state,
+                **state_option,
             )
         finally:
             for mod in [m for m in sys.modules if m == script.stem or m.startswith(lib.name)]:
                 del sys.modules[mod]
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
-    if sys.platform.startswith("linux"):
+    if sys.platform.startswith("linux") and fmi == 2:  # the guard speaks FMI 2.0 only
         _add_guard(Path(fmu), name.capitalize())
     logger.info("built %s", fmu)
     return Path(fmu)
@@ -139,32 +176,47 @@ def _add_guard(fmu: Path, model_identifier: str) -> None:
         shutil.move(str(rebuilt), str(fmu))
 
 
-def build_vehicle(out_dir: str | Path = ".") -> Path:
-    """Build ``Vehicle.fmu`` into ``out_dir`` and return its path."""
+def _check_fmi(fmi) -> int:
+    if fmi not in (2, 3):
+        raise ValueError(f"fmi must be 2 or 3, got {fmi!r}")
+    return int(fmi)
+
+
+def build_vehicle(out_dir: str | Path = ".", fmi: int = 2) -> Path:
+    """Build ``Vehicle.fmu`` (FMI version ``fmi``, 2 or 3) into ``out_dir`` and return its path."""
+    fmi = _check_fmi(fmi)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return _build_one("vehicle", out, {}, handle_state=True)
+    return _build_one("vehicle", out, {}, handle_state=True, fmi=fmi)
 
 
-def build_bridge(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS) -> Path:
-    """Build ``Bridge.fmu`` with ``n_contacts`` contact slots into ``out_dir``; return its path."""
+def build_bridge(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS,
+                 fmi: int = 2) -> Path:
+    """Build ``Bridge.fmu`` with ``n_contacts`` contact slots (FMI version ``fmi``, 2 or 3) into
+    ``out_dir``; return its path."""
+    fmi = _check_fmi(fmi)
     if int(n_contacts) != n_contacts or n_contacts < 1:
         raise ValueError(f"n_contacts must be a positive integer, got {n_contacts}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return _build_one("bridge", out, {"N_CONTACTS": int(n_contacts)}, handle_state=True)
+    return _build_one("bridge", out, {"N_CONTACTS": int(n_contacts)}, handle_state=True, fmi=fmi)
 
 
 def build_all(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS,
-              native: bool = False) -> tuple[Path, Path]:
+              native: bool = False, fmi: int = 2) -> tuple[Path, Path]:
     """Build both FMUs; return ``(vehicle_fmu, bridge_fmu)``.
 
     With ``native``, also compile ``VehicleNative.fmu`` (the C vehicle, ``fmus/native.py``) from
-    the freshly built ``Vehicle.fmu``'s interface into the same directory.
+    the freshly built ``Vehicle.fmu``'s interface into the same directory. ``fmi = 3`` builds FMI
+    3.0 Co-Simulation FMUs with pythonfmu3 (same variables, units and behaviour); the native
+    vehicle is FMI 2.0 only, so ``native`` with ``fmi = 3`` is refused.
     """
-    vehicle = build_vehicle(out_dir)
+    fmi = _check_fmi(fmi)
+    if native and fmi == 3:
+        raise ValueError("the native C vehicle is FMI 2.0 only: build it with fmi = 2")
+    vehicle = build_vehicle(out_dir, fmi)
     if native:
         from .native import build_native_vehicle
 
         build_native_vehicle(out_dir, vehicle)
-    return vehicle, build_bridge(out_dir, n_contacts)
+    return vehicle, build_bridge(out_dir, n_contacts, fmi)

@@ -32,20 +32,33 @@ from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
-
-#: kind → (causality, variability, default initial)
+#: kind → (causality, variability, default initial), by their FMI names (the same in 2.0 and 3.0)
 _KINDS = {
-    "parameter": (Fmi2Causality.parameter, Fmi2Variability.fixed, "exact"),
-    "input": (Fmi2Causality.input, Fmi2Variability.continuous, None),
-    "output": (Fmi2Causality.output, Fmi2Variability.continuous, "exact"),
+    "parameter": ("parameter", "fixed", "exact"),
+    "input": ("input", "continuous", None),
+    "output": ("output", "continuous", "exact"),
 }
-_INITIAL = {"exact": Fmi2Initial.exact, "approx": Fmi2Initial.approx,
-            "calculated": Fmi2Initial.calculated, None: None}
+_INITIAL = ("exact", "approx", "calculated", None)
+
+
+def _pythonfmu_types(fmi: int):
+    """``(Real class, Integer class, causality enum, variability enum, initial enum)`` of the
+    pythonfmu package for FMI version ``fmi`` (2: pythonfmu, 3: pythonfmu3 with Float64/Int32).
+
+    Imported here, not at module level, so that an FMI 3 FMU needs no pythonfmu and vice versa.
+    """
+    if fmi == 3:
+        from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Variability, Float64, Int32
+
+        return Float64, Int32, Fmi3Causality, Fmi3Variability, Fmi3Initial
+    from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+
+    return Real, Integer, Fmi2Causality, Fmi2Variability, Fmi2Initial
 
 #: FMI unit name → exponents of the SI base units (kg, m, s, rad); "1" is dimensionless.
 UNITS = {
     "1": {},
+    "s": {"s": 1},
     "m": {"m": 1},
     "rad": {"rad": 1},
     "m/s": {"m": 1, "s": -1},
@@ -205,12 +218,17 @@ class Lifecycle:
     ----------
     time_rel_tol : float
         A communication point counts as the FMU's time within ``time_rel_tol · max(1 s, |t|)``.
+    start_known : bool
+        False when the host's start time never reaches the slave (pythonfmu3 0.3.4 drops the
+        ``startTime`` of ``fmi3EnterInitializationMode``): the first communication point is then
+        taken as the start, and every later one is checked against it.
     """
 
-    def __init__(self, time_rel_tol: float = 1e-9):
+    def __init__(self, time_rel_tol: float = 1e-9, start_known: bool = True):
         self.state = "instantiated"
         self.time = 0.0
         self._tol = time_rel_tol
+        self._start_known = start_known
 
     def require(self, call: str, *states: str) -> None:
         """Raise :class:`FmiInputError` unless the state is one of ``states``."""
@@ -235,6 +253,8 @@ class Lifecycle:
         if not step_size > 0 or not math.isfinite(step_size):
             raise FmiInputError(
                 f"communicationStepSize must be positive and finite, got {step_size} s")
+        if not self._start_known and math.isfinite(current_time):
+            self.time, self._start_known = float(current_time), True
         if not abs(current_time - self.time) <= self._tol * max(1.0, abs(self.time)):
             raise FmiInputError(
                 f"currentCommunicationPoint {current_time!r} s is not the FMU's time "
@@ -253,13 +273,20 @@ class RealTable:
 
     Parameters
     ----------
-    slave : pythonfmu.Fmi2Slave
+    slave : pythonfmu.Fmi2Slave or pythonfmu3.Fmi3Slave
         The slave to register the variables with. It must register no other variables, so that
         value references equal indices into :attr:`values`.
     variables : sequence of Variable
+    fmi : {2, 3}
+        FMI version of the slave: 2 registers pythonfmu ``Real``/``Integer``, 3 registers
+        pythonfmu3 ``Float64``/``Int32``. The same value references, names, starts and checks.
     """
 
-    def __init__(self, slave, variables):
+    def __init__(self, slave, variables, fmi: int = 2):
+        if fmi not in (2, 3):
+            raise ValueError(f"fmi must be 2 or 3, got {fmi!r}")
+        self.fmi = fmi
+        real_cls, integer_cls, causalities, variabilities, initials = _pythonfmu_types(fmi)
         self.variables = tuple(variables)
         self.names = tuple(v.name for v in self.variables)
         if len(set(self.names)) != len(self.names):
@@ -273,16 +300,16 @@ class RealTable:
         for i, var in enumerate(self.variables):
             causality, variability, _ = _KINDS[var.kind]
             if var.type == "Integer":
-                kind, getter = Integer, (lambda i=i: int(self.values[i]))
+                kind, getter = integer_cls, (lambda i=i: int(self.values[i]))
                 setter = (lambda value, i=i: self.set_integer([i], [value]))
             else:
-                kind, getter = Real, (lambda i=i: float(self.values[i]))
+                kind, getter = real_cls, (lambda i=i: float(self.values[i]))
                 setter = (lambda value, i=i: self.set([i], [value]))
             fmi_var = kind(
                 var.name,
-                causality=causality,
-                variability=variability,
-                initial=_INITIAL[var.initial],
+                causality=getattr(causalities, causality),
+                variability=getattr(variabilities, variability),
+                initial=None if var.initial is None else getattr(initials, var.initial),
                 description=var.description,
                 getter=getter,
                 setter=setter,
@@ -449,13 +476,72 @@ class RealTable:
             self.values[i] = float(value)
         return True
 
+    def _unit_definitions(self, extra=()) -> Element:
+        """``UnitDefinitions`` of the Real units in use and of the units ``extra`` (the same element
+        in FMI 2.0 and 3.0)."""
+        units = Element("UnitDefinitions")
+        for name in sorted({v.unit for v in self.variables if v.type == "Real"} | set(extra)):
+            unit = SubElement(units, "Unit", name=name)
+            SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+            for display, factor in DISPLAY_UNITS.get(name, {}).items():
+                SubElement(unit, "DisplayUnit", name=display, factor=repr(factor))
+        return units
+
+    def _describe_fmi3(self, root: Element, dependencies) -> Element:
+        """:meth:`describe` for pythonfmu3's FMI 3.0 tree: typed elements (``Float64``, ``Int32``)
+        directly under ``ModelVariables``, and a ``ModelStructure`` keyed by value reference
+        (FMI 3.0 §2.4.8; the value reference of a variable is its index into :attr:`values`)."""
+        # pythonfmu3 0.3.4 writes canHandleVariableCommunicationStepSize from a stale loop variable
+        # (the value of canSerializeFMUState); both adapters handle a step-size change, as their
+        # FMI 2.0 descriptions say
+        root.find("CoSimulation").set("canHandleVariableCommunicationStepSize", "true")
+        for old in root.findall("UnitDefinitions"):
+            root.remove(old)
+        root.insert(list(root).index(root.find("CoSimulation")) + 1,
+                    self._unit_definitions(extra=("s",)))
+        model_variables = root.find("ModelVariables")
+        elements = list(model_variables)
+        if len(elements) != len(self.variables):
+            raise RuntimeError("the model description does not list every table variable")
+        tags = {"Real": "Float64", "Integer": "Int32"}
+        for i, (var, element) in enumerate(zip(self.variables, elements)):
+            if (element.get("name") != var.name or element.tag != tags[var.type]
+                    or element.get("valueReference") != str(i)):
+                raise RuntimeError(f"model description out of order at {var.name}")
+            if var.type == "Real":
+                element.set("unit", var.unit)
+                if var.display_unit is not None:
+                    element.set("displayUnit", var.display_unit)
+            if var.type == "Integer" and "start" in element.attrib:
+                element.set("start", str(int(float(element.get("start")))))
+        # FMI 3.0 §2.4.7.4: exactly one independent variable. It is not in the table (its value
+        # reference follows the table's), and the FMU serves no value for it: time is the
+        # communication point the master passes to fmi3DoStep.
+        model_variables.insert(0, Element(
+            "Float64", name="time", valueReference=str(len(self.variables)),
+            causality="independent", variability="continuous", unit="s",
+            description="simulation time [s]"))
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        for i, var in enumerate(self.variables):
+            if var.kind == "output":
+                deps = sorted(self.index[d] for d in dependencies(var.name))
+                SubElement(structure, "Output", valueReference=str(i),
+                           dependencies=" ".join(map(str, deps)))
+        for i, var in enumerate(self.variables):
+            if var.kind == "output" and var.initial in ("approx", "calculated"):
+                SubElement(structure, "InitialUnknown", valueReference=str(i))
+        return root
+
     def describe(self, root: Element, dependencies) -> Element:
         """Add units, types, ``initial`` and the ``ModelStructure`` to pythonfmu's model description.
 
         Parameters
         ----------
         root : xml.etree.ElementTree.Element
-            ``fmiModelDescription`` as built by ``pythonfmu.Fmi2Slave.to_xml``.
+            ``fmiModelDescription`` as built by ``pythonfmu.Fmi2Slave.to_xml`` (or by
+            ``pythonfmu3.Fmi3Slave.to_xml`` when the table was made with ``fmi=3``).
         dependencies : callable
             ``dependencies(output_name)`` → sequence of the variable names the output depends on
             directly (an empty sequence: no direct feedthrough).
@@ -465,16 +551,9 @@ class RealTable:
         Element
             ``root``, changed in place.
         """
-        used = sorted({v.unit for v in self.variables if v.type == "Real"})
-        units = Element("UnitDefinitions")
-        for name in used:
-            unit = SubElement(units, "Unit", name=name)
-            SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-            for display, factor in DISPLAY_UNITS.get(name, {}).items():
-                SubElement(unit, "DisplayUnit", name=display, factor=repr(factor))
-        position = list(root).index(root.find("CoSimulation")) + 1
-        root.insert(position, units)
-
+        if self.fmi == 3:
+            return self._describe_fmi3(root, dependencies)
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, self._unit_definitions())
         elements = root.find("ModelVariables").findall("ScalarVariable")
         if len(elements) != len(self.variables):
             raise RuntimeError("the model description does not list every table variable")
@@ -526,6 +605,19 @@ class TableAccess:
 
     def set_integer(self, vrs, values):
         self.table.set_integer(vrs, values, allow_parameters=self.parameters_settable())
+
+    # FMI 3.0 names of the same accessors (pythonfmu3's C layer calls these)
+    def get_float64(self, vrs):
+        return self.get_real(vrs)
+
+    def set_float64(self, vrs, values):
+        self.set_real(vrs, values)
+
+    def get_int32(self, vrs):
+        return self.get_integer(vrs)
+
+    def set_int32(self, vrs, values):
+        self.set_integer(vrs, values)
 
     def _none_of(self, kind, vrs):
         first = list(vrs)[:1]

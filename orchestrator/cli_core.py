@@ -15,7 +15,8 @@ def _cmd_build(args) -> int:
     from .runner import build_fmus
 
     try:
-        vehicle, bridge = build_fmus(out=args.out, n_contacts=args.contacts, native=args.native)
+        vehicle, bridge = build_fmus(out=args.out, n_contacts=args.contacts, native=args.native,
+                                     fmi=args.fmi)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     print(f"wrote {vehicle}")
@@ -120,12 +121,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "VehicleNative.fmu, the vehicle in C (no Python at run time), compiled with "
                     "CMake and the system C compiler through FMPy's source-FMU build.",
         epilog="Examples:\n  trainbridge build --out fmus_out --contacts 32\n"
-               "  trainbridge build --native --out fmus_out")
+               "  trainbridge build --native --out fmus_out\n"
+               "  trainbridge build --fmi 3 --out fmus3_out")
     p.add_argument("--out", default=".", metavar="DIR", help="output directory")
     p.add_argument("--contacts", type=int, default=32, metavar="N",
                    help="contact slots of Bridge.fmu (>= 4 x number of cars)")
     p.add_argument("--native", action="store_true",
                    help="also compile VehicleNative.fmu (C; needs cmake and a C compiler)")
+    p.add_argument("--fmi", type=int, choices=[2, 3], default=2,
+                   help="FMI version: 2 (pythonfmu) or 3 (FMI 3.0 Co-Simulation, pythonfmu3)")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser(

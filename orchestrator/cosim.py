@@ -414,7 +414,8 @@ class CosimEngine:
         from .vehicle_fmus import vehicle_plan
 
         self.vehicle_fmu, self.bridge_fmu = locate_fmus(
-            fmu_dir or study.engine.fmu_dir or None, n_contacts=self.layout.n_contacts)
+            fmu_dir or study.engine.fmu_dir or None, n_contacts=self.layout.n_contacts,
+            fmi=study.engine.fmi)
         self.vehicle_plan = vehicle_plan(study, self.vehicle_fmu)
         self.channels = study.output.select(
             list(channel_catalogue(study.train.n_cars, study.bridge.n_spans)))
@@ -472,6 +473,7 @@ class CosimEngine:
             wall_time=wall,
             meta={"engine": self.name, "coupling": self.coupling, "h": self.grid.h,
                   "n_steps": self.grid.n_steps, "vehicle_fmu": self.vehicle_plan.label,
+                  "fmi": self.study.engine.fmi,
                   "iterations_max": int(algorithm.iterations.max(initial=1)),
                   "iterations_mean": float(algorithm.iterations.mean()) if
                   algorithm.iterations.size else 1.0},

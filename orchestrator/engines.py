@@ -189,11 +189,22 @@ def fmu_record(study, engine: str | None = None, fmu_dir: str | Path | None = No
     if (engine or study.engine.name) != "cosim":
         return "[]"
     paths = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
-                        n_contacts=train_layout(study.train.cars).n_contacts)
+                        n_contacts=train_layout(study.train.cars).n_contacts,
+                        fmi=study.engine.fmi)
     return json.dumps(fmu_provenance(paths))
 
 
-def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tuple[Path, Path]:
+def _fmi_version_of(path: Path) -> str:
+    """``fmiVersion`` of the FMU archive ``path`` ("2.0", "3.0", ...)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        return ET.fromstring(z.read("modelDescription.xml")).get("fmiVersion", "")
+
+
+def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32,
+                fmi: int = 2) -> tuple[Path, Path]:
     """Paths of ``Vehicle.fmu`` and ``Bridge.fmu``.
 
     Parameters
@@ -203,6 +214,10 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
         sources is used, built first if missing.
     n_contacts : int
         Contact slots the bridge needs (the cache builds at least the default 32).
+    fmi : {2, 3}
+        FMI version of the FMUs (``engine.fmi``). FMI 2 and FMI 3 builds live in separate cache
+        entries (the FMI 3 entry's name ends in ``-fmi3``; it holds no native vehicle, which is
+        FMI 2.0 only); FMUs in ``fmu_dir`` must be of this version.
 
     Returns
     -------
@@ -228,12 +243,17 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
             if problem:
                 raise StudyError("--fmu-dir", f"{d}: {p} is {problem}; rebuild it with "
                                               f"`trainbridge build --out {d}`")
+            version = _fmi_version_of(p)
+            if version != f"{fmi}.0":
+                raise StudyError("--fmu-dir", f"{d}: {p.name} is FMI {version}, but engine.fmi "
+                                              f"is {fmi} (build it with `trainbridge build "
+                                              f"--fmi {fmi} --out {d}`)")
         return paths
     from fmus.build import DEFAULT_CONTACTS, build_all
     from fmus.native import build_native_vehicle, compiler_available
 
     n = max(int(n_contacts), DEFAULT_CONTACTS)
-    entry = fmu_cache_dir() / f"fmus-{_sources_hash(n)}-nc{n}"
+    entry = fmu_cache_dir() / (f"fmus-{_sources_hash(n)}-nc{n}" + ("-fmi3" if fmi == 3 else ""))
     paths = entry / "Vehicle.fmu", entry / "Bridge.fmu"
     if all(p.is_file() for p in paths):
         broken = [(p, _fmu_problem(p)) for p in paths]
@@ -247,8 +267,8 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32) -> tupl
     logger.info("building the FMUs into the cache %s (once per version of fmus/)", entry)
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))
     try:
-        vehicle, _ = build_all(tmp, n)
-        missing = compiler_available()
+        vehicle, _ = build_all(tmp, n, fmi=fmi)
+        missing = compiler_available() if fmi == 2 else "the native vehicle is FMI 2.0 only"
         if missing is None:
             try:
                 build_native_vehicle(tmp, vehicle)

@@ -131,9 +131,16 @@ def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
     return RunOutcome(result=result, path=path, figures=figures)
 
 
-def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False) -> tuple[Path, Path]:
+def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
+               fmi: int = 2) -> tuple[Path, Path]:
     """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``); with
-    ``native`` also ``VehicleNative.fmu`` (the C vehicle; needs CMake and a C compiler)."""
+    ``native`` also ``VehicleNative.fmu`` (the C vehicle; needs CMake and a C compiler). ``fmi``
+    is the FMI version (2: pythonfmu, 3: pythonfmu3; the native vehicle is FMI 2.0 only)."""
+    if fmi not in (2, 3) or isinstance(fmi, bool):
+        raise StudyError("--fmi", f"must be 2 or 3, got {fmi!r}")
+    if native and fmi == 3:
+        raise StudyError("--native", "the native C vehicle is FMI 2.0 only: build it without "
+                                     "--fmi 3")
     if isinstance(n_contacts, bool) or int(n_contacts) != n_contacts or n_contacts < 1:
         raise StudyError("--contacts", f"must be a positive integer (four per car of the "
                                        f"longest train), got {n_contacts}")
@@ -148,7 +155,7 @@ def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False) -> tup
         missing = compiler_available()
         if missing:
             raise StudyError("--native", f"needs CMake and a C compiler: {missing}")
-    return build_all(out, int(n_contacts), native=native)
+    return build_all(out, int(n_contacts), native=native, fmi=fmi)
 
 
 def modes_report(study: Study) -> dict:

@@ -25,7 +25,7 @@ import numpy as np
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["FmiError", "NonFiniteValueError", "FmuArchive", "Slave", "Port"]
+__all__ = ["FmiError", "NonFiniteValueError", "FmuArchive", "Slave", "Slave3", "Port"]
 
 _STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 _FMI2_WARNING = 1
@@ -92,6 +92,9 @@ class FmuArchive:
         self.types = {v.name: v.type for v in self.model_description.modelVariables}
         self.model_identifier = self.model_description.coSimulation.modelIdentifier
         self.can_get_set_state = bool(self.model_description.coSimulation.canGetAndSetFMUstate)
+        self.fmi_version = int(str(self.model_description.fmiVersion).split(".")[0])
+        self.guid = (self.model_description.instantiationToken if self.fmi_version == 3
+                     else self.model_description.guid)
 
     def vr(self, name: str) -> int:
         """Value reference of the variable ``name`` (``KeyError`` naming it when absent)."""
@@ -101,7 +104,9 @@ class FmuArchive:
             raise KeyError(f"{self.path.name} has no variable {name!r}") from None
 
     def instantiate(self, instance_name: str) -> "Slave":
-        """A new instance named ``instance_name``."""
+        """A new instance named ``instance_name`` (a :class:`Slave3` for an FMI 3.0 FMU)."""
+        if self.fmi_version == 3:
+            return Slave3(self, instance_name)
         return Slave(self, instance_name)
 
     def close(self) -> None:
@@ -328,3 +333,131 @@ class Slave:
         while self._states:
             state = self._states.pop()
             self._guard("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
+
+
+class Slave3(Slave):
+    """One FMI 3.0 Co-Simulation instance through FMPy's ``FMU3Slave``: the :class:`Slave` contract.
+
+    The same ports (value references are ``fmi3ValueReference``, ``unsigned int`` as in FMI 2.0),
+    the same single status check (:meth:`Slave._check`, FMI 3.0 keeps the status codes 0-4) and
+    the same typed errors; the calls are named ``fmi3...``. Real variables are ``Float64`` and
+    Integer ones ``Int32``. FMI 3.0 has no ``fmi3SetupExperiment``: the start time goes with
+    ``fmi3EnterInitializationMode``, and co-simulation enters step mode at its exit.
+    """
+
+    def __init__(self, archive: FmuArchive, name: str):
+        from fmpy.fmi3 import FMU3Slave
+
+        self.archive = archive
+        self.name = name
+        self.time = 0.0
+        self._messages = collections.deque(maxlen=8)
+        self._fmu = FMU3Slave(guid=archive.guid, unzipDirectory=str(archive.unzip_dir),
+                              modelIdentifier=archive.model_identifier, instanceName=name)
+        functions = self._fmu._functions
+        self._set_real = functions["fmi3SetFloat64"]
+        self._set_integer = functions["fmi3SetInt32"]
+        self._get_real = functions["fmi3GetFloat64"]
+        self._do_step3 = functions["fmi3DoStep"]
+        self._fmu.instantiate(logMessage=self._log3)
+        self.component = self._fmu.component
+        self._initialized = False
+        self._states: list = []
+        # doStep's output flags, allocated once
+        self._event = ctypes.c_bool()
+        self._terminate_flag = ctypes.c_bool()
+        self._early = ctypes.c_bool()
+        self._last_time = ctypes.c_double()
+        self._flag_refs = (ctypes.byref(self._event), ctypes.byref(self._terminate_flag),
+                           ctypes.byref(self._early), ctypes.byref(self._last_time))
+
+    def _log3(self, env, status, category, message) -> None:
+        """FMI 3.0 logger callback (no instance argument): as :meth:`Slave._log`."""
+        self._log(env, None, status, category, message)
+
+    def initialize(self, parameters: Mapping[str, float], start_time: float = 0.0,
+                   inputs: Sequence[Port] = ()) -> None:
+        """As :meth:`Slave.initialize`, with FMI 3.0's calls (parameters set while instantiated)."""
+        self.time = float(start_time)
+        integers = [n for n in parameters if self.archive.types.get(n) == "Int32"]
+        if integers:
+            self.set_integers({n: parameters[n] for n in integers})
+        names = [n for n in parameters if n not in integers]
+        if names:
+            self.set(Port(self, names, np.array([float(parameters[n]) for n in names])))
+        self._guard("fmi3EnterInitializationMode", self._fmu.enterInitializationMode,
+                    None, self.time)
+        for p in inputs:
+            self.set(p)
+        self._guard("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._initialized = True
+
+    def reset(self) -> None:
+        """``fmi3Reset``: back to the instantiated state; call :meth:`initialize` again."""
+        self.free_states()
+        self._guard("fmi3Reset", self._fmu.reset)
+        self.time = 0.0
+        self._initialized = False
+
+    def terminate(self) -> None:
+        self.free_states()
+        if self._initialized:
+            self._guard("fmi3Terminate", self._fmu.terminate)
+            self._initialized = False
+
+    def free(self) -> None:
+        """Free the instance (``fmi3FreeInstance``, allowed in every state)."""
+        self.free_states()
+        self._fmu.fmi3FreeInstance(self.component)
+        self._initialized = False
+
+    def set(self, port: Port) -> None:
+        """Write ``port.values`` to the FMU (one ``fmi3SetFloat64``)."""
+        self._check(self._set_real(self.component, port.vrs, port.n, port._ptr, port.n),
+                    "fmi3SetFloat64")
+
+    def set_integers(self, values: Mapping[str, float]) -> None:
+        """Set Int32 variables by name (one ``fmi3SetInt32``); each value must be whole."""
+        names = list(values)
+        ints = []
+        for name in names:
+            value = float(values[name])
+            if not value.is_integer():
+                raise FmiError(self.name, self.time, "fmi3SetInt32",
+                               f"value {value} is not a whole number", variable=name)
+            ints.append(int(value))
+        vrs = (ctypes.c_uint * len(names))(*[self.archive.vr(n) for n in names])
+        buffer = (ctypes.c_int32 * len(names))(*ints)
+        self._check(self._set_integer(self.component, vrs, len(names), buffer, len(names)),
+                    "fmi3SetInt32")
+
+    def get(self, port: Port) -> None:
+        """Read the FMU's values into ``port.values`` (one ``fmi3GetFloat64``)."""
+        self._check(self._get_real(self.component, port.vrs, port.n, port._ptr, port.n),
+                    "fmi3GetFloat64")
+
+    def do_step(self, t: float, h: float, rollback_possible: bool = False) -> None:
+        """``fmi3DoStep`` from ``t`` over ``h``; ``self.time`` becomes the step's start time."""
+        self.time = t
+        self._check(self._do_step3(self.component, t, h, not rollback_possible,
+                                   *self._flag_refs), "fmi3DoStep")
+
+    def save_state(self):
+        """``fmi3GetFMUState``: a handle to the current state (freed by :meth:`free_states`)."""
+        if not self.archive.can_get_set_state:
+            raise FmiError(self.name, self.time, "fmi3GetFMUState",
+                           "the FMU cannot save its state (canGetAndSetFMUState is false)")
+        state = self._guard("fmi3GetFMUState", self._fmu.getFMUState)
+        self._states.append(state)
+        return state
+
+    def restore_state(self, state, time: float) -> None:
+        """``fmi3SetFMUState``: roll back to ``state`` (taken at ``time``)."""
+        self._guard("fmi3SetFMUState", self._fmu.setFMUState, state)
+        self.time = time
+
+    def free_states(self) -> None:
+        """``fmi3FreeFMUState`` on every saved state."""
+        while self._states:
+            state = self._states.pop()
+            self._guard("fmi3FreeFMUState", self._fmu.freeFMUState, state)

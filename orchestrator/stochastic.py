@@ -375,7 +375,8 @@ def _vehicle_fmu_label(study: Study, fmu_dir: str | None) -> str:
     from .vehicle_fmus import vehicle_plan
 
     vehicle, _ = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
-                             n_contacts=train_layout(study.train.cars).n_contacts)
+                             n_contacts=train_layout(study.train.cars).n_contacts,
+                             fmi=study.engine.fmi)
     return vehicle_plan(study, vehicle).label
 def _check_size(study: Study, engine: str | None, settings: StochasticSettings | None,
                 n_samples: int, n_dim: int, setting: str, out) -> None:

@@ -64,6 +64,8 @@ MAX_SPEED_KMH = 600.0
 
 #: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
 VEHICLE_FMU_CHOICES = ("auto", "native", "python")
+#: ``[engine] fmi``: the FMI version of the Vehicle and Bridge FMUs the co-simulation runs.
+FMI_VERSIONS = (2, 3)
 
 
 class StudyError(ValueError):
@@ -234,12 +236,14 @@ class EngineConfig:
 
     ``vehicle_fmu`` is ``"native"`` (the C ``VehicleNative.fmu``), ``"python"`` (the pythonfmu
     ``Vehicle.fmu``) or ``"auto"``: native where it was built, python otherwise
-    (:mod:`orchestrator.vehicle_fmus`).
+    (:mod:`orchestrator.vehicle_fmus`). ``fmi`` is the FMI version of the Vehicle and Bridge
+    FMUs (2: pythonfmu, 3: pythonfmu3); the native vehicle is FMI 2.0 only.
     """
 
     name: str
     fmu_dir: str
     vehicle_fmu: str = "auto"
+    fmi: int = 2
 
 
 @dataclass(frozen=True)
@@ -398,6 +402,14 @@ def _choice(section: Mapping, key: str, prefix: str, allowed) -> str:
     if value not in allowed:
         raise StudyError(name, f"must be one of {list(allowed)}, got {value!r}")
     return value
+
+
+def _fmi_version(engine: Mapping) -> int:
+    """``engine.fmi``: 2 or 3 (an integer; ``StudyError`` naming the setting otherwise)."""
+    value = engine.get("fmi", 2)
+    if isinstance(value, bool) or not isinstance(value, int) or value not in FMI_VERSIONS:
+        raise StudyError("engine.fmi", f"must be one of {list(FMI_VERSIONS)}, got {value!r}")
+    return int(value)
 
 
 def _car_type(name: str, car_types: Mapping, seen: tuple[str, ...] = ()) -> dict[str, float]:
@@ -617,7 +629,15 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     if not isinstance(fmu_dir, str):
         raise StudyError("engine.fmu_dir", f"must be a directory path (text), got {fmu_dir!r}")
     engine = EngineConfig(name=_choice(en, "name", "engine", tuple(ENGINES)), fmu_dir=fmu_dir,
-                          vehicle_fmu=_choice(en, "vehicle_fmu", "engine", VEHICLE_FMU_CHOICES))
+                          vehicle_fmu=_choice(en, "vehicle_fmu", "engine", VEHICLE_FMU_CHOICES),
+                          fmi=_fmi_version(en))
+    if engine.fmi == 3 and engine.vehicle_fmu == "native":
+        raise StudyError("engine.vehicle_fmu", "is 'native', but the native C vehicle is FMI 2.0 "
+                                               "only: with engine.fmi = 3 choose 'python' or "
+                                               "'auto'")
+    if engine.fmi == 3 and train.fmus:
+        raise StudyError("train.fmus", "names user vehicle FMUs, which the master checks against "
+                                       "the FMI 2.0 interface: use engine.fmi = 2")
     if train.fmus and engine.name != "cosim":
         raise StudyError("train.fmus", f"names vehicle FMUs for cars {sorted(train.fmus)}, which "
                                        f"only the cosim engine runs (engine.name is "

@@ -143,12 +143,15 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
     python_vehicle = Path(python_vehicle)
     native = python_vehicle.parent / NATIVE_FILE
     choice = study.engine.vehicle_fmu
-    if choice == "native" and not native.is_file():
+    # the native vehicle is FMI 2.0 only: with engine.fmi = 3 the cars run the pythonfmu3 vehicle
+    # (the study refuses vehicle_fmu = "native" with fmi = 3)
+    have_native = study.engine.fmi == 2 and native.is_file()
+    if choice == "native" and not have_native:
         raise StudyError("engine.vehicle_fmu",
                          f"is 'native' but {native} does not exist (build it with `trainbridge "
                          f"build --native --out {python_vehicle.parent}`, which needs CMake and "
                          "a C compiler), or choose 'python'")
-    default_kind = "native" if choice == "native" or (choice == "auto" and native.is_file()) \
+    default_kind = "native" if choice == "native" or (choice == "auto" and have_native) \
         else "python"
     default_path = native if default_kind == "native" else python_vehicle
     paths, kinds = [], []

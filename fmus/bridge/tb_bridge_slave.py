@@ -53,6 +53,8 @@ N_SPANS_MONITORED = int(getattr(_options, "N_SPANS_MONITORED", 3))
 OFF_BRIDGE_X = -1000.0
 
 logger = logging.getLogger(__name__)
+#: FMI version of this adapter (3 in the copy that fmus/build.py derives for FMI 3.0)
+FMI_VERSION = 2
 
 _PARAMETER_TEXT = {
     "n_spans": "number of simply supported spans [1]",
@@ -149,8 +151,8 @@ class Bridge(TableAccess, Fmi2Slave):
         # 1 ms, the step of every study: Newmark average acceleration is unconditionally stable;
         # 1 ms resolves the first vertical mode (6.3 Hz) with 160 steps a period.
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
-        self.life = Lifecycle()
-        self.table = RealTable(self, _variables())
+        self.life = Lifecycle(start_known=FMI_VERSION == 2)
+        self.table = RealTable(self, _variables(), fmi=FMI_VERSION)
         self.table.read_start_values(kwargs.get("resources"))
         names = self.table.names
 
@@ -195,7 +197,7 @@ class Bridge(TableAccess, Fmi2Slave):
 
     # ------------------------------------------------------------------ FMI life cycle
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):  # FMI 3: start only
         self.life.setup(start_time)
 
     def enter_initialization_mode(self):

@@ -111,6 +111,8 @@ _BODIES = (("body", "car body"), ("bogie[1]", "front bogie"), ("bogie[2]", "rear
 
 _H_REL_TOL = 1e-9
 _H_DEFAULT = 1e-3
+#: FMI version of this adapter (3 in the copy that fmus/build.py derives for FMI 3.0)
+FMI_VERSION = 2
 
 
 def _variables(params: kernel.VehicleParams):
@@ -185,9 +187,9 @@ class Vehicle(TableAccess, Fmi2Slave):
         # resolves the car's modes (the highest, bogie lateral, 15 Hz) with > 60 steps a period.
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0,
                                                     step_size=_H_DEFAULT)
-        self.life = Lifecycle()
+        self.life = Lifecycle(start_known=FMI_VERSION == 2)
         variables, inputs, outputs = _variables(kernel.TRAILER)
-        self.table = RealTable(self, variables)
+        self.table = RealTable(self, variables, fmi=FMI_VERSION)
         t = self.table
         self._param_names = kernel.VehicleParams.names()
         self._param_idx = t.slice(self._param_names)
@@ -259,7 +261,7 @@ class Vehicle(TableAccess, Fmi2Slave):
         except ValueError as exc:  # a parameter not valid (yet): refused at exitInitializationMode
             raise FmiInputError(str(exc)) from exc
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):  # FMI 3: start only
         self.life.setup(start_time)
 
     def enter_initialization_mode(self):
