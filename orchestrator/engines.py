@@ -267,7 +267,7 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32,
     logger.info("building the FMUs into the cache %s (once per version of fmus/)", entry)
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))
     try:
-        vehicle, _ = build_all(tmp, n, fmi=fmi)
+        vehicle, _ = build_all(tmp, n) if fmi == 2 else build_all(tmp, n, fmi=3)
         missing = compiler_available() if fmi == 2 else "the native vehicle is FMI 2.0 only"
         if missing is None:
             try:
