@@ -117,7 +117,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``build``, ``modes``, ``run``, ``export-ssp`` to the ``trainbridge`` parser."""
     p = sub.add_parser(
         "build", help="build Vehicle.fmu and Bridge.fmu", formatter_class=_Formatter,
-        description="Build the two FMUs (FMI 2.0 co-simulation, pythonfmu); with --native also "
+        description="Build the two FMUs (FMI 2.0 co-simulation, pythonfmu; --fmi 3: FMI 3.0 "
+                    "co-simulation, pythonfmu3); with --native also "
                     "VehicleNative.fmu, the vehicle in C (no Python at run time), compiled with "
                     "CMake and the system C compiler through FMPy's source-FMU build.",
         epilog="Examples:\n  trainbridge build --out fmus_out --contacts 32\n"
