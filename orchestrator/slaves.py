@@ -1,4 +1,6 @@
-"""The FMI layer: one thin wrapper over FMPy's low-level ``FMU2Slave``.
+"""The FMI layer: one thin wrapper over FMPy's low-level ``FMU2Slave`` (:class:`Slave`), and its
+FMI 3.0 counterpart over ``FMU3Slave`` (:class:`Slave3`, same contract; :meth:`FmuArchive.instantiate`
+picks it by the FMU's ``fmiVersion``).
 
 This is the only module of the master that speaks FMI. Everything above it works with
 :class:`Slave` (an instance: initialise, step, reset, save/restore state) and :class:`Port`

@@ -146,3 +146,24 @@ def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
     assert two[0].parent != three[0].parent and three[0].parent.name.endswith("-fmi3")
     assert engines.locate_fmus(fmi=3) == three and engines.locate_fmus(fmi=2) == two
     assert built == [2, 3]  # both cached, neither rebuilt
+
+
+def test_fmi3_errors_are_typed_and_name_the_variable(fmu3_dir):
+    """A bad parameter and a wrong communication point: FmiError naming the call and the cause
+    (pythonfmu3 reports them as fmi3Fatal); the instance can still be freed, and a new one runs."""
+    from orchestrator.slaves import FmiError
+
+    archive = FmuArchive(fmu3_dir / "Vehicle.fmu")
+    try:
+        bad = archive.instantiate("car1")
+        with pytest.raises(FmiError, match="fmi3ExitInitializationMode.*k1z must be positive"):
+            bad.initialize({"k1z": -3.0})
+        bad.free()
+        good = archive.instantiate("car2")
+        good.initialize({"speed": 10.0})
+        good.do_step(0.0, 1e-3)
+        with pytest.raises(FmiError, match="fmi3DoStep.*currentCommunicationPoint 5.0 s"):
+            good.do_step(5.0, 1e-3)
+        good.free()
+    finally:
+        archive.close()
