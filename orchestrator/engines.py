@@ -169,7 +169,7 @@ def fmu_provenance(paths) -> list[dict]:
         with zipfile.ZipFile(p) as z:
             root = ET.fromstring(z.read("modelDescription.xml"))
         out.append({"name": p.name, "path": str(p), "sha256": digest, "size": p.stat().st_size,
-                    "guid": root.get("guid", ""), "generation_tool": root.get("generationTool", ""),
+                    "guid": root.get("guid") or root.get("instantiationToken", ""), "generation_tool": root.get("generationTool", ""),
                     "generated": root.get("generationDateAndTime", ""),
                     "fmi_version": root.get("fmiVersion", "")})
     return out

@@ -7,6 +7,7 @@ runs are the reference, themselves checked against the monolithic solve (test_co
 
 import contextlib
 import io
+import json
 import zipfile
 from pathlib import Path
 
@@ -100,6 +101,11 @@ def test_result_file_records_fmi_3_and_the_python_vehicle(fmu3_dir, tmp_path):
     with h5py.File(out, "r") as f:
         assert int(f.attrs["fmi"]) == 3
         assert f.attrs["vehicle_fmu"] == "python"
+        fmus = f.attrs["fmus"]
+    # provenance: FMI 3.0 names the GUID instantiationToken
+    record = json.loads(fmus)
+    assert [r["fmi_version"] for r in record] == ["3.0", "3.0"]
+    assert all(r["guid"] for r in record)
 
 
 @pytest.mark.parametrize("value", [4, "3", 2.0, True])
