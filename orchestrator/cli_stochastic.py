@@ -23,7 +23,7 @@ def _usable_cpus() -> int:
 def _study(args):
     return study_from_args(args, {
         "train.speed_kmh": args.speed, "track.irregularity": args.irregularity,
-        "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir})
+        "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir, "output.precision": args.precision})
 
 
 def _settings(args):
@@ -32,7 +32,8 @@ def _settings(args):
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
         if args.channels else DEFAULT_CHANNELS
     return StochasticSettings(channels=channels, n_grid=args.grid, pdf_every=args.pdf_every,
-                              batch_size=args.batch_size, fmu_dir=args.fmu_dir)
+                              batch_size=args.batch_size, fmu_dir=args.fmu_dir,
+                              keep_samples=getattr(args, "keep_samples", None))
 
 
 def _report(outcome, method: str) -> int:
@@ -167,6 +168,9 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
                    help="store the density at every K-th time step (solved at every step)")
     p.add_argument("--batch-size", type=int, default=None, metavar="N",
                    help="samples per task (default: 1 for cosim, up to 50 for monolithic)")
+    p.add_argument("--precision", type=int, choices=[32, 64], default=None, metavar="BITS",
+                   help="bits of the stored sample histories, 32 or 64 (default: the study's "
+                        "output.precision, 32); statistics are accumulated in float64 either way")
     p.add_argument("--out", required=True, metavar="FILE.h5",
                    help="result file; rerunning the same command resumes it")
     p.add_argument("--overwrite", action="store_true",
@@ -211,9 +215,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="Examples:\n"
                "  trainbridge mcs --samples 5000 --seed 1 --workers 2 --out results/mcs.h5\n"
                "  trainbridge mcs --samples 500 --engine monolithic --out mcs500.h5 "
-               "--figures figs/")
+               "--figures figs/\n"
+               "  trainbridge mcs --samples 20000 --keep-samples 1000 --engine monolithic "
+               "--out mcs20k.h5")
     _add_run_arguments(p)
     p.add_argument("--samples", type=int, default=5000, metavar="N", help="number of samples")
+    p.add_argument("--keep-samples", type=int, default=None, metavar="K",
+                   help="store the histories of the first K samples only (default: all up to "
+                        "5000, then 5000); moments, maxima and histograms use every sample")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
     p.set_defaults(func=_cmd_mcs)
 

@@ -11,6 +11,13 @@ Root attributes: ``study`` (the study as TOML text), ``version``, ``engine``, ``
 ``done`` ``(n_samples,)`` marks the samples written, so reopening the same file with the same study
 gives :meth:`ResultWriter.pending` = the samples still to compute. Every sample is flushed to disk
 when written.
+
+Storage at scale: the histories are stored in float32 by default (``precision=64`` keeps
+float64), chunked one sample per chunk and compressed with HDF5's standard gzip filter behind the
+byte shuffle (readable by any HDF5 tool, MATLAB included). ``keep_samples=K`` stores the histories
+of the first ``K`` samples only (``channels/<name>/samples`` is then ``(K, n_points)``); the
+statistics of every sample are accumulated by the caller (:mod:`pdem.streaming`) and written with
+:meth:`ResultWriter.store`.
 """
 
 from __future__ import annotations
@@ -58,6 +65,11 @@ class ResultWriter:
     resume : bool
         Reopen an existing compatible file instead of refusing to overwrite it. With ``False``
         an existing file is replaced.
+    precision : {32, 64}
+        Bits of the stored histories (float32 by default: seven significant digits, beyond any
+        response's accuracy; the statistics are accumulated in float64 before rounding).
+    keep_samples : int, optional
+        Store the histories of samples ``0 … keep_samples − 1`` only (default: every sample).
 
     Examples
     --------
@@ -70,8 +82,16 @@ class ResultWriter:
     def __init__(self, path: str | Path, *, study_toml: str, engine: str, coupling: str,
                  time: np.ndarray, front_position: np.ndarray,
                  channels: Mapping[str, tuple[str, str]], n_samples: int = 1,
-                 attrs: Mapping[str, object] | None = None, resume: bool = True):
+                 attrs: Mapping[str, object] | None = None, resume: bool = True,
+                 precision: int = 32, keep_samples: int | None = None):
         import h5py
+
+        if precision not in (32, 64):
+            raise ValueError(f"precision must be 32 or 64, got {precision!r}")
+        keep = int(n_samples) if keep_samples is None else int(keep_samples)
+        if not 0 <= keep <= n_samples:
+            raise ValueError(f"keep_samples must lie in [0, {n_samples}], got {keep_samples!r}")
+        self.keep_samples = keep
 
         if int(n_samples) != n_samples or n_samples < 1:
             raise ValueError(f"n_samples must be a positive integer, got {n_samples}")
@@ -113,8 +133,10 @@ class ResultWriter:
             g = grp.create_group(name)
             g.attrs["unit"] = unit
             g.attrs["description"] = description
-            g.create_dataset("samples", shape=(self.n_samples, self.n_points), dtype="f8",
-                             fillvalue=np.nan, chunks=(1, self.n_points))
+            g.create_dataset("samples", shape=(keep, self.n_points),
+                             dtype="f4" if precision == 32 else "f8", fillvalue=np.nan,
+                             chunks=(1, self.n_points) if keep else None,
+                             compression="gzip" if keep else None, shuffle=bool(keep))
         f.flush()
 
     def _check_compatible(self, study_toml, time, n_samples) -> None:
@@ -127,6 +149,11 @@ class ResultWriter:
             problems.append("its time grid differs")
         if "done" not in f or f["done"].shape != (n_samples,):
             problems.append(f"it does not hold {n_samples} samples")
+        kept = {f[f"channels/{c}/samples"].shape[0] for c in self.channels
+                if f"channels/{c}/samples" in f}
+        if kept and kept != {self.keep_samples}:
+            problems.append(f"it keeps the histories of {sorted(kept)} samples, not "
+                            f"{self.keep_samples}")
         missing = [c for c in self.channels if f"channels/{c}/samples" not in f]
         if missing:
             problems.append(f"it lacks channels {missing}")
@@ -146,15 +173,20 @@ class ResultWriter:
         """Indices of the samples not yet written."""
         return [int(i) for i in np.flatnonzero(~self.done_mask)]
 
-    def write_sample(self, index: int, channels: Mapping[str, np.ndarray]) -> None:
+    def write_sample(self, index: int, channels: Mapping[str, np.ndarray],
+                     mark_done: bool = True) -> None:
         """Write sample ``index`` of every channel and mark it done (flushed to disk).
 
         Parameters
         ----------
         index : int
-            ``0 <= index < n_samples``.
+            ``0 <= index < n_samples``; beyond ``keep_samples`` the histories are checked but
+            not stored.
         channels : mapping of str to ndarray, each shape (n_points,)
             Must hold every channel of the file.
+        mark_done : bool
+            Mark it done and flush; ``False`` leaves that to :meth:`mark_done` (a caller that
+            checkpoints running statistics marks the samples they include).
         """
         if not (0 <= index < self.n_samples):
             raise IndexError(f"sample index must be in [0, {self.n_samples}), got {index}")
@@ -166,8 +198,18 @@ class ResultWriter:
             if values.shape != (self.n_points,):
                 raise ValueError(f"channel {name}: shape {values.shape}, expected "
                                  f"({self.n_points},)")
-            self._file[f"channels/{name}/samples"][index] = values
-        self._file["done"][index] = True
+            if index < self.keep_samples:
+                self._file[f"channels/{name}/samples"][index] = values
+        if mark_done:
+            self.mark_done([index])
+
+    def mark_done(self, indices: Sequence[int]) -> None:
+        """Mark samples done and flush the file."""
+        if len(indices):
+            done = self._file["done"]
+            flags = done[()]
+            flags[np.asarray(indices, dtype=int)] = True
+            done[...] = flags
         self._file.flush()
 
     def write_samples(self, channels: Mapping[str, np.ndarray]) -> None:
@@ -177,7 +219,7 @@ class ResultWriter:
             if values.shape != (self.n_samples, self.n_points):
                 raise ValueError(f"channel {name}: shape {values.shape}, expected "
                                  f"({self.n_samples}, {self.n_points})")
-            self._file[f"channels/{name}/samples"][...] = values
+            self._file[f"channels/{name}/samples"][...] = values[:self.keep_samples]
         self._file["done"][...] = True
         self._file.flush()
 
@@ -218,6 +260,10 @@ class ResultWriter:
         """An attribute of the root (default) or of the object at ``path``."""
         return self._file[path].attrs.get(key, default)
 
+    def has(self, path: str) -> bool:
+        """Whether the file holds a group or dataset at ``path``."""
+        return path in self._file
+
     def read(self, path: str) -> np.ndarray:
         """The whole dataset at ``path`` (e.g. ``channels/<name>/samples``)."""
         return self._file[path][()]
@@ -225,6 +271,19 @@ class ResultWriter:
     def flush(self) -> None:
         """Push everything written so far to disk."""
         self._file.flush()
+
+    def store(self, key: str, data: np.ndarray, **attrs: object) -> None:
+        """Write the dataset ``key`` (overwritten in place when its shape and type match, so a
+        state rewritten at every checkpoint does not grow the file) and its attributes."""
+        data = np.asarray(data)
+        ds = self._file.get(key)
+        if ds is None or ds.shape != data.shape or ds.dtype != data.dtype:
+            self._replace(key, data)
+            ds = self._file[key]
+        else:
+            ds[...] = data
+        for name, value in attrs.items():
+            ds.attrs[name] = value
 
     def _replace(self, key: str, data: np.ndarray) -> None:
         if key in self._file:
@@ -250,14 +309,15 @@ class ResultWriter:
 def write_run(path: str | Path, result, study_toml: str) -> Path:
     """Write one :class:`~orchestrator.engines.RunResult` (``n_samples = 1``), replacing the file.
 
-    The root ``wall_time`` is the run's own wall time.
+    The root ``wall_time`` is the run's own wall time. A single run is stored in float64 (it is
+    one history per channel; the float32 default is for studies of many samples).
     """
     writer = ResultWriter(path, study_toml=study_toml, engine=result.meta.get("engine", ""),
                           coupling=result.meta.get("coupling", ""), time=result.time,
                           front_position=result.front_position,
                           channels={c: (result.units[c], result.descriptions[c])
                                     for c in result.channels},
-                          n_samples=1, resume=False,
+                          n_samples=1, resume=False, precision=64,
                           attrs={k: v for k, v in result.meta.items()
                                  if k not in ("engine", "coupling")
                                  and isinstance(v, (int, float, str))})

@@ -136,6 +136,10 @@ class StochasticSettings:
         ``min(50, ceil(n / workers))`` so that every worker gets work.
     fmu_dir : str, optional
         FMU directory for the co-simulation (default: the study's, then the build cache).
+    keep_samples : int, optional
+        Store the histories of the first ``keep_samples`` samples only (MCS; default: all for
+        PDEM, whose GPDEE needs them, and ``min(n, 5000)`` for MCS). Moments, maxima and the
+        MCS histogram always include every sample.
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS
@@ -147,6 +151,7 @@ class StochasticSettings:
     densities: tuple[str, ...] | None = None
     batch_size: int | None = None
     fmu_dir: str | None = None
+    keep_samples: int | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -160,6 +165,11 @@ class StochasticSettings:
         if self.batch_size is not None and (int(self.batch_size) != self.batch_size
                                             or self.batch_size < 1):
             raise StudyError("batch_size", f"must be a positive integer, got {self.batch_size!r}")
+        if self.keep_samples is not None and (isinstance(self.keep_samples, bool)
+                                              or int(self.keep_samples) != self.keep_samples
+                                              or self.keep_samples < 0):
+            raise StudyError("--keep-samples", f"must be a non-negative integer, got "
+                                               f"{self.keep_samples!r}")
 
 
 @dataclass
@@ -328,10 +338,115 @@ def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
     return study, engine, names
 
 
+#: Seconds between checkpoints of a study's running statistics and ``done`` marks (a killed
+#: run recomputes at most the samples of the last few seconds).
+CHECKPOINT_SECONDS = 2.0
+
+
+def _pdf_steps(n_steps: int, pdf_every: int) -> np.ndarray:
+    """Indices of the stored density instants: every ``pdf_every``-th step and the last."""
+    keep = np.arange(0, n_steps, pdf_every)
+    if keep[-1] != n_steps - 1:
+        keep = np.append(keep, n_steps - 1)
+    return keep
+
+
+class _RunningStatistics:
+    """The sink of a study: every arriving sample is folded into float64 running statistics.
+
+    Per channel: the weighted moments (:class:`pdem.streaming.WeightedMoments`), the maximum
+    ``max_t |X|`` of every sample and, for MCS, the histogram at the density instants
+    (:class:`pdem.streaming.AlignedHistogram`); the history itself is handed to the writer,
+    which stores it (rounded to the file's precision) for the first ``keep_samples`` samples.
+    The state lives in ``channels/<name>/running/`` and is rewritten, together with the
+    ``done`` marks of the samples it includes, every :data:`CHECKPOINT_SECONDS` and when the
+    run stops for any reason; a resumed run restores it, so its statistics equal those of an
+    uninterrupted run.
+    """
+
+    def __init__(self, writer: ResultWriter, names: Sequence[str], probabilities: np.ndarray,
+                 n_steps: int, hist_steps: np.ndarray | None, n_bins: int):
+        from pdem.streaming import AlignedHistogram, WeightedMoments
+
+        self.writer = writer
+        self.names = list(names)
+        self.probabilities = probabilities
+        self.hist_steps = hist_steps
+        self.moments, self.maxima, self.hist = {}, {}, {}
+        self.pending: list[int] = []
+        self.last = time.perf_counter()
+        n_done = int(writer.done_mask.sum())
+        for name in self.names:
+            base = f"channels/{name}/running"
+            if n_done == 0:
+                self.moments[name] = WeightedMoments(n_steps)
+                self.maxima[name] = np.full(writer.n_samples, np.nan)
+                if hist_steps is not None:
+                    self.hist[name] = AlignedHistogram(hist_steps.size, n_bins)
+                continue
+            if not writer.has(f"{base}/mean") or int(writer.attr("count", -1, f"{base}/mean")) \
+                    != n_done or (hist_steps is not None and not writer.has(f"{base}/hist")):
+                raise ResultFileError(f"cannot resume {writer.path}: its running statistics of "
+                                      f"{name} do not match its {n_done} finished samples "
+                                      "(written by an older version or damaged); use "
+                                      "--overwrite or another --out")
+            self.moments[name] = WeightedMoments.from_state({
+                "mean": writer.read(f"{base}/mean"), "m2": writer.read(f"{base}/m2"),
+                "weight": writer.attr("weight", 0.0, f"{base}/mean"), "count": n_done})
+            self.maxima[name] = writer.read(f"{base}/maxima")
+            if hist_steps is not None:
+                state = {key: writer.attr(key, None, f"{base}/hist")
+                         for key in ("count", "k", "j0", "lo", "hi")}
+                state["counts"] = writer.read(f"{base}/hist")
+                self.hist[name] = AlignedHistogram.from_state(state)
+
+    def __call__(self, index: int, outputs: Mapping[str, np.ndarray]) -> None:
+        self.writer.write_sample(index, outputs, mark_done=False)
+        p = float(self.probabilities[index])
+        for name in self.names:
+            x = np.asarray(outputs[name], dtype=float)
+            self.moments[name].add(x, p)
+            self.maxima[name][index] = np.abs(x).max()
+            if self.hist_steps is not None:
+                self.hist[name].add(x[self.hist_steps])
+        self.pending.append(int(index))
+        if time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
+            self.checkpoint()
+
+    def checkpoint(self) -> None:
+        """Write the running state and mark the samples it includes done."""
+        w = self.writer
+        for name in self.names:
+            base = f"channels/{name}/running"
+            m = self.moments[name]
+            w.store(f"{base}/mean", m.mean, weight=m.weight, count=m.count)
+            w.store(f"{base}/m2", m.m2)
+            w.store(f"{base}/maxima", self.maxima[name])
+            if self.hist_steps is not None:
+                state = self.hist[name].state()
+                w.store(f"{base}/hist", state.pop("counts"), **state)
+        w.mark_done(self.pending)
+        self.pending = []
+        self.last = time.perf_counter()
+
+    def statistics(self, name: str, times: np.ndarray, front: np.ndarray) -> dict:
+        """Mean, std, maxima and (MCS) the histogram of one channel from the running state."""
+        m = self.moments[name]
+        out = {"moments": (m.mean.copy(), m.std()), "maxima": self.maxima[name].copy()}
+        if self.hist_steps is not None:
+            h = self.hist[name]
+            out["hist"] = {"hist": h.density(), "hist_edges": h.edges(),
+                           "hist_time": times[self.hist_steps],
+                           "hist_front_position": front[self.hist_steps]}
+        return out
+
+
 def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarray,
          meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
-         settings: StochasticSettings | None, overwrite: bool, progress: bool
-         ) -> StochasticOutcome:
+         settings: StochasticSettings | None, overwrite: bool, progress: bool,
+         pool=None) -> StochasticOutcome:
+    from pdem.study import WorkerPool
+
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
@@ -340,36 +455,53 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("--out", f"must be an HDF5 file name ending in .h5, got {out}")
     n = points.shape[0]
+    keep = settings.keep_samples
+    if keep is None:
+        keep = n if method == "pdem" else min(n, 5000)
+    if method == "pdem" and keep != n:
+        raise StudyError("--keep-samples", f"a PDEM study keeps every history (its GPDEE needs "
+                                           f"them): {n}, got {keep}")
+    keep = min(int(keep), n)
+    meta = {**meta, "keep_samples": keep}
     if path.exists() and not overwrite:
         _check_existing(path, study, meta, points)
     grid = time_grid(study)
     catalogue = channel_catalogue(study.train.n_cars, study.bridge.n_spans)
+    own_pool = pool is None and scheduler is None and int(workers) > 1
+    if own_pool:  # start the workers now: they import while this process opens the file
+        pool = WorkerPool(int(workers), preload=(__name__,))
     writer = ResultWriter(path, study_toml=study.toml_text, engine=engine,
                           coupling=study.coupling.name if engine == "cosim" else "monolithic",
                           time=grid.times, front_position=grid.front_positions,
                           channels={c: (catalogue[c].unit, catalogue[c].description)
                                     for c in names},
-                          n_samples=n, attrs=meta, resume=not overwrite)
+                          n_samples=n, attrs=meta, resume=not overwrite,
+                          precision=study.output.precision, keep_samples=keep)
     outcome = StochasticOutcome(path=path, n_samples=n)
     try:
         writer.write_points(points, probabilities)
         pending = writer.pending()
         logger.info("%s: %d of %d samples to compute (%s engine)", method, len(pending), n,
                     engine)
+        n_workers = 1 if scheduler is not None else (pool.workers if pool else int(workers))
         if settings.batch_size is not None:
             batch = int(settings.batch_size)
         elif engine == "monolithic":
-            n_workers = 1 if scheduler is not None else int(workers)
             batch = max(1, min(50, math.ceil(len(pending) / n_workers))) if pending else 1
         else:
             batch = 1
         config = DriverConfig(workers=int(workers), scheduler=scheduler, batch_size=batch,
-                              progress=progress, description=f"{method} ({engine})")
+                              progress=progress, description=f"{method} ({engine})", pool=pool)
         factory = TrainBridgeFactory(study, engine, tuple(names), settings.fmu_dir)
+        hist_steps = _pdf_steps(grid.times.size, settings.pdf_every) if method == "mcs" \
+            else None
+        sink = _RunningStatistics(writer, names, probabilities, grid.times.size, hist_steps,
+                                  settings.n_grid)
         t0 = time.perf_counter()
         try:
-            report = run_samples(factory, points, pending, writer.write_sample, config, total=n)
+            report = run_samples(factory, points, pending, sink, config, total=n)
         finally:
+            sink.checkpoint()
             elapsed = time.perf_counter() - t0
             writer.set_attrs(samples_wall_time=float(
                 writer.attr("samples_wall_time", 0.0)) + elapsed)
@@ -380,12 +512,14 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
             raise SampleFailureError(report.failures)
         t1 = time.perf_counter()
         _write_statistics(writer, method, names, grid.times, grid.front_positions,
-                          probabilities, settings,
-                          workers=int(workers) if scheduler is None else 1)
+                          probabilities, settings, running=sink,
+                          pool=pool if scheduler is None else None)
         outcome.statistics_wall_time = time.perf_counter() - t1
         writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
     finally:
         writer.close()
+        if own_pool:
+            pool.close()
     if figures is not None:
         from .figures import plot_stochastic
 
@@ -393,16 +527,24 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     return outcome
 
 
-def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
+def _channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
                         front: np.ndarray, probabilities: np.ndarray, method: str,
-                        settings: StochasticSettings) -> tuple[dict, dict]:
+                        settings: StochasticSettings, moments: tuple | None = None,
+                        maxima: np.ndarray | None = None) -> tuple[dict, dict]:
     """Moments, GPDEE density (PDEM) and extreme value of one channel.
 
     Parameters
     ----------
-    values : ndarray, shape (n_samples, n_steps)
+    values : ndarray, shape (n_samples, n_steps), or None
+        The stored histories (any float type; the GPDEE runs in float64); only needed for the
+        density, or when ``moments`` or ``maxima`` are not given.
     times, front : ndarray, shape (n_steps,)
     probabilities : ndarray, shape (n_samples,)
+    moments : (ndarray, ndarray), each shape (n_steps,), optional
+        The weighted mean and std, accumulated in float64 as the samples arrived (default:
+        computed from ``values``).
+    maxima : ndarray, shape (n_samples,), optional
+        ``max_t |X_q|`` of every sample (default: from ``values``).
 
     Returns
     -------
@@ -412,10 +554,10 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
         Attributes of ``extreme`` and the GPDEE figures.
     """
     h = float(times[1] - times[0])
-    keep = np.arange(0, times.size, settings.pdf_every)
-    if keep[-1] != times.size - 1:
-        keep = np.append(keep, times.size - 1)
-    mean, std = weighted_moments(values, probabilities)
+    keep = _pdf_steps(times.size, settings.pdf_every)
+    if values is not None:
+        values = np.asarray(values, dtype=float)
+    mean, std = weighted_moments(values, probabilities) if moments is None else moments
     stats = {"mean": mean, "std": std}
     attrs: dict = {}
     wants_density = settings.densities is None or any(
@@ -436,7 +578,8 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
         stats.update(pdf=pdf, pdf_grid=grid, pdf_time=times[keep],
                      pdf_front_position=front[keep], pdf_absorbed=dens.absorbed[keep],
                      pdf_mean=dens.mean + offset, pdf_std=dens.std)
-    maxima = np.abs(values).max(axis=1)
+    if maxima is None:
+        maxima = np.abs(values).max(axis=1)
     lim = np.array([v for _, v in channel_limits(name)], dtype=float)
     ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
                        limiter=settings.limiter)
@@ -489,8 +632,13 @@ def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
 
 def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
                       times: np.ndarray, front: np.ndarray, probabilities: np.ndarray,
-                      settings: StochasticSettings, workers: int = 1) -> None:
-    """Statistics of every channel, one channel per worker process when ``workers > 1``."""
+                      settings: StochasticSettings, running: _RunningStatistics,
+                      pool=None) -> None:
+    """Statistics of every channel; the GPDEE of one channel per worker of ``pool`` if given.
+
+    The moments, maxima and MCS histogram come from the running (float64) statistics; the
+    stored histories are read only for the GPDEE, one channel at a time.
+    """
     def store(name: str, stats: dict, attrs: dict) -> None:
         if "gpdee_seconds" in attrs:
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
@@ -504,29 +652,37 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
             writer.set_attrs(f"channels/{name}/pdf", gpdee_seconds=attrs["gpdee_seconds"])
         writer.flush()
 
-    args = (times, front, probabilities, method, settings)
-    n_proc = min(int(workers), len(names))
-    if n_proc <= 1:
+    def job(name: str) -> tuple:
+        wants_density = method == "pdem" and (settings.densities is None or any(
+            fnmatchcase(name, pattern) for pattern in settings.densities))
+        values = writer.read(f"channels/{name}/samples") if wants_density else None
+        run = running.statistics(name, times, front)
+        return (name, values, times, front, probabilities, method, settings, run["moments"],
+                run["maxima"]), run.get("hist", {})
+
+    if pool is None or method != "pdem" or len(names) < 2:
         for name in names:
-            store(name, *_channel_statistics(name, writer.read(f"channels/{name}/samples"),
-                                             *args))
+            args, extra = job(name)
+            stats, attrs = _channel_statistics(*args)
+            store(name, {**stats, **extra}, attrs)
         return
     import concurrent.futures as cf
-    import multiprocessing
 
-    with cf.ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn")) as ex:
-        futures = {ex.submit(_channel_statistics, name,
-                             writer.read(f"channels/{name}/samples"), *args): name
-                   for name in names}
-        for fut in cf.as_completed(futures):
-            store(futures[fut], *fut.result())
+    futures = {}
+    for name in names:
+        args, extra = job(name)
+        futures[pool.submit(_channel_statistics, *args)] = (name, extra)
+    for fut in cf.as_completed(futures):
+        name, extra = futures[fut]
+        stats, attrs = fut.result()
+        store(name, {**stats, **extra}, attrs)
 
 
 def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_name: str = "gp",
              seed: int | None = None, engine: str | None = None, workers: int = 1,
              scheduler=None, figures: str | Path | None = None,
              settings: StochasticSettings | None = None, overwrite: bool = False,
-             progress: bool = True) -> StochasticOutcome:
+             progress: bool = True, pool=None) -> StochasticOutcome:
     """The PDEM analysis: representative points → engine runs → GPDEE per channel.
 
     Parameters
@@ -555,6 +711,9 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_na
         Replace an existing file instead of resuming it.
     progress : bool
         Progress bar.
+    pool : pdem.study.WorkerPool, optional
+        Live local workers to run on (a sweep passes one for all its studies); default: with
+        ``workers > 1`` a pool is started for this call, for the samples and the GPDEE.
 
     Returns
     -------
@@ -580,19 +739,23 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int = 300, point_set_na
             "point_seed": -1 if seed is None else int(seed)}
     return _run(study, "pdem", points, prob, meta, engine=engine, workers=workers,
                 scheduler=scheduler, out=out, figures=figures, settings=settings,
-                overwrite=overwrite, progress=progress)
+                overwrite=overwrite, progress=progress, pool=pool)
 
 
 def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int = 0,
             engine: str | None = None, workers: int = 1, scheduler=None,
             figures: str | Path | None = None, settings: StochasticSettings | None = None,
-            overwrite: bool = False, progress: bool = True) -> StochasticOutcome:
+            overwrite: bool = False, progress: bool = True, pool=None) -> StochasticOutcome:
     """Monte Carlo with the same model: independent uniform points, probabilities ``1/n``.
 
     Parameters are those of :func:`run_pdem`, with ``n_samples`` samples drawn from
     :func:`pdem.points.mc_points` with ``seed`` (block-seeded: the same seed and ``n`` give the
-    same points on any number of workers). No density is computed; moments and extreme values
-    are.
+    same points on any number of workers). No GPDEE: the moments, the extreme values and a
+    histogram of every channel at the density instants (``channels/<name>/hist`` ``(n_times,
+    n_bins)`` [1/unit], ``hist_edges`` ``(n_bins + 1,)``, ``hist_time``,
+    ``hist_front_position``: :class:`pdem.streaming.AlignedHistogram`) are accumulated over
+    every sample; the histories of the first ``settings.keep_samples`` (default
+    ``min(n_samples, 5000)``) are stored.
 
     Returns
     -------
@@ -610,7 +773,7 @@ def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int =
             "point_seed": int(seed)}
     return _run(study, "mcs", points, prob, meta, engine=engine, workers=workers,
                 scheduler=scheduler, out=out, figures=figures, settings=settings,
-                overwrite=overwrite, progress=progress)
+                overwrite=overwrite, progress=progress, pool=pool)
 
 
 # --------------------------------------------------------------------------------------------

@@ -212,9 +212,10 @@ class CouplingConfig:
 
 @dataclass(frozen=True)
 class OutputConfig:
-    """Channel-name patterns (``fnmatch``) to record."""
+    """Channel-name patterns (``fnmatch``) to record, and the bits of stored study samples."""
 
     channels: tuple[str, ...]
+    precision: int = 32
 
     def select(self, names) -> list[str]:
         """The names matching any pattern, in the order of ``names``."""
@@ -554,7 +555,11 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     if not isinstance(chans, list) or not chans or not all(isinstance(c, str) for c in chans):
         raise StudyError("output.channels", f"must be a non-empty list of name patterns, "
                                             f"got {chans!r}")
-    output = OutputConfig(channels=tuple(chans))
+    precision = data["output"].get("precision", 32)
+    if isinstance(precision, bool) or precision not in (32, 64):
+        raise StudyError("output.precision", f"must be 32 or 64 (bits of the stored samples), "
+                                             f"got {precision!r}")
+    output = OutputConfig(channels=tuple(chans), precision=int(precision))
     from .observers import channel_catalogue
 
     known = list(channel_catalogue(train.n_cars, bridge.n_spans))

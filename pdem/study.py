@@ -15,9 +15,12 @@ writes to a file makes the run resumable: what is written stays written). Three 
 by :class:`DriverConfig`:
 
 * in-process (``workers=1``, no scheduler);
-* a local process pool (``workers=N``): :class:`concurrent.futures.ProcessPoolExecutor` with a
-  ``spawn`` (default) or ``forkserver`` context and an initializer that builds the model once per
-  worker process (``fork`` is refused: FMU libraries and threads do not survive it reliably);
+* a local process pool (``workers=N``, or a live :class:`WorkerPool` in :attr:`DriverConfig.pool`):
+  :class:`concurrent.futures.ProcessPoolExecutor` with a ``spawn`` (default) or ``forkserver``
+  context (``fork`` is refused: FMU libraries and threads do not survive it reliably). Each
+  worker process builds a model on its first task of a factory and keeps it, keyed by a hash of
+  the pickled factory, for every later task of that factory; one :class:`WorkerPool` can so
+  serve many calls (a sweep of studies starts its workers once);
 * a dask.distributed cluster (``scheduler="tcp://host:8786"`` or a ``distributed.Client``): the
   model is built once per worker thread on first use and cached there, keyed by a hash of the
   pickled factory.
@@ -45,12 +48,14 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
+import importlib
 import logging
 import multiprocessing
 import pickle
 import threading
 import time
 import traceback
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -65,6 +70,7 @@ __all__ = [
     "SampleFailure",
     "SampleFailureError",
     "DriverReport",
+    "WorkerPool",
     "run_samples",
     "weighted_moments",
 ]
@@ -98,6 +104,8 @@ class DriverConfig:
         Show a tqdm bar (samples done, rate, time left).
     description : str
         Label of the progress bar.
+    pool : WorkerPool, optional
+        Live local workers to run on (their number replaces ``workers``); the caller closes it.
     """
 
     workers: int = 1
@@ -108,6 +116,7 @@ class DriverConfig:
     max_in_flight: int | None = None
     progress: bool = True
     description: str = "samples"
+    pool: Any = None
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, (int, np.integer)) \
@@ -265,19 +274,76 @@ def _evaluate_task(holder: _ModelHolder, indices: Sequence[int], points: NDArray
     return [_evaluate_one(holder, int(i), points[j], retries) for j, i in enumerate(indices)]
 
 
-# --- local process pool: one model per worker process, built by the initializer -------------
+# --- local process pool: one model per worker process and factory, kept between tasks ------
 
-_WORKER_HOLDER: _ModelHolder | None = None
-
-
-def _pool_init(factory: Callable[[], Any]) -> None:
-    global _WORKER_HOLDER
-    _WORKER_HOLDER = _ModelHolder(factory)
-    _WORKER_HOLDER.get()
+#: Models a worker keeps (most recent factories): a sweep moves from study to study, and an
+#: engine holds FMU instances, so older ones are closed.
+_WORKER_MODELS_KEPT = 2
+_WORKER_MODELS: "OrderedDict[str, _ModelHolder]" = OrderedDict()
 
 
-def _pool_task(indices, points, retries, batched):
-    return _evaluate_task(_WORKER_HOLDER, indices, points, retries, batched)
+def _pool_init(modules: Sequence[str]) -> None:
+    """Import the named modules once when a worker starts (while the parent prepares work)."""
+    for name in modules:
+        importlib.import_module(name)
+
+
+def _pool_task(token: str, blob: bytes, indices, points, retries, batched):
+    holder = _WORKER_MODELS.get(token)
+    if holder is None:
+        holder = _WORKER_MODELS[token] = _ModelHolder(pickle.loads(blob))
+        while len(_WORKER_MODELS) > _WORKER_MODELS_KEPT:
+            _WORKER_MODELS.popitem(last=False)[1].discard()
+    _WORKER_MODELS.move_to_end(token)
+    return _evaluate_task(holder, indices, points, retries, batched)
+
+
+class WorkerPool:
+    """Local worker processes started once and shared by every :func:`run_samples` call.
+
+    Parameters
+    ----------
+    workers : int
+        Number of processes (all started at once, in the background).
+    mp_context : {"spawn", "forkserver"}
+    preload : sequence of str
+        Modules every worker imports as it starts (e.g. the model's), so that its first task
+        does not pay for them.
+
+    Examples
+    --------
+    >>> with WorkerPool(2, preload=("mymodel",)) as pool:
+    ...     for factory in factories:
+    ...         run_samples(factory, points, range(n), sink, DriverConfig(pool=pool))
+    """
+
+    def __init__(self, workers: int, mp_context: str = "spawn",
+                 preload: Sequence[str] = ()):
+        if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        if mp_context not in ("spawn", "forkserver"):
+            raise ValueError(f"mp_context must be 'spawn' or 'forkserver', got {mp_context!r}")
+        self.workers = int(workers)
+        self.executor = cf.ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=multiprocessing.get_context(mp_context),
+            initializer=_pool_init, initargs=(tuple(preload),))
+        # start every process now: the executor would otherwise spawn one per submitted task
+        for future in [self.executor.submit(int, 0) for _ in range(self.workers)]:
+            future.add_done_callback(lambda f: f.exception())
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
+        """Run ``fn(*args)`` in a worker process."""
+        return self.executor.submit(fn, *args)
+
+    def close(self, cancel: bool = False) -> None:
+        """Stop the workers (``cancel``: drop queued work and do not wait)."""
+        self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
+
+    def __enter__(self) -> "WorkerPool":
+        return self
+
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(cancel=exc_type is not None)
 
 
 # --- dask: one model per worker thread, cached by the factory's hash ------------------------
@@ -394,9 +460,13 @@ def run_samples(
         elif cfg.scheduler is not None:
             report.executor = "dask"
             _run_dask(factory, pts, tasks, sink, cfg, batched, report, bar)
+        elif cfg.pool is not None:
+            report.executor = "pool"
+            _run_pool(cfg.pool, factory, pts, tasks, sink, cfg, batched, report, bar)
         elif cfg.workers > 1:
             report.executor = "pool"
-            _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar)
+            with WorkerPool(cfg.workers, cfg.mp_context) as pool:
+                _run_pool(pool, factory, pts, tasks, sink, cfg, batched, report, bar)
         else:
             holder = _ModelHolder(factory)
             try:
@@ -414,19 +484,18 @@ def run_samples(
     return report
 
 
-def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
-    ctx = multiprocessing.get_context(cfg.mp_context)
-    window = cfg.max_in_flight or max(2, 2 * cfg.workers)
-    executor = cf.ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx,
-                                      initializer=_pool_init, initargs=(factory,))
+def _run_pool(pool: WorkerPool, factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
+    window = cfg.max_in_flight or max(2, 2 * pool.workers)
+    blob = pickle.dumps(factory)
+    token = hashlib.sha256(blob).hexdigest()
     queue = list(reversed(tasks))
     running: dict[cf.Future, list[int]] = {}
     try:
         while queue or running:
             while queue and len(running) < window:
                 task = queue.pop()
-                running[executor.submit(_pool_task, task, pts[task], cfg.retries,
-                                        batched)] = task
+                running[pool.submit(_pool_task, token, blob, task, pts[task], cfg.retries,
+                                    batched)] = task
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             for fut in done:
                 task = running.pop(fut)
@@ -438,9 +507,9 @@ def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
                         f"native code or an initializer failure): {exc}") from exc
                 _deliver(results, sink, report, bar)
     except BaseException:
-        executor.shutdown(wait=False, cancel_futures=True)
+        for fut in running:
+            fut.cancel()
         raise
-    executor.shutdown(wait=True)
 
 
 def _run_dask(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:

@@ -70,13 +70,22 @@ def test_pdem_file_contents(pdem_file):
         assert sorted(f["channels"]) == sorted(stochastic.DEFAULT_CHANNELS)
         for name in stochastic.DEFAULT_CHANNELS:
             g = f[f"channels/{name}"]
-            x = g["samples"][()]
+            assert g["samples"].dtype == np.float32  # the default precision, compressed
+            assert g["samples"].compression == "gzip" and g["samples"].shuffle
+            x = g["samples"][()].astype(float)
             assert x.shape == (N, f["time"].size) and np.all(np.isfinite(x))
             assert np.ptp(x[:, -1]) > 0  # the samples differ: the points reached the model
             mean = prob @ x
             std = np.sqrt(prob @ (x - mean) ** 2)
-            np.testing.assert_allclose(g["mean"][()], mean, rtol=1e-12, atol=1e-300)
-            np.testing.assert_allclose(g["std"][()], std, rtol=1e-10, atol=1e-12 * std.max())
+            # The moments were accumulated from the float64 histories before they were rounded
+            # to float32 (x_stored = x (1 + d), |d| <= u = 2**-24): they differ from the moments
+            # of the stored values by at most |dmean| <= u sum p|x| and, the centring being a
+            # projection in the p-weighted norm, |dstd| <= u sqrt(sum p x^2).
+            u = 2.0 ** -24
+            slack = 1 + 1e-6  # float64 rounding of the sums themselves
+            assert np.all(np.abs(g["mean"][()] - mean) <= slack * u * (prob @ np.abs(x)))
+            assert np.all(np.abs(g["std"][()] - std) <= slack * u * np.sqrt(prob @ x ** 2)
+                          + 1e-12 * std.max())
             pdf, grid = g["pdf"][()], g["pdf_grid"][()]
             dx = grid[1] - grid[0]
             assert pdf.shape == (g["pdf_time"].size, grid.size)
@@ -94,7 +103,7 @@ def test_pdem_file_contents(pdem_file):
             assert np.all(np.abs(g["pdf_mean"][()][keep] - (pdf @ grid) * dx / mass) <= dx)
             ev = g["extreme"]
             maxima = ev["maxima"][()]
-            np.testing.assert_array_equal(maxima, np.abs(x).max(axis=1))
+            assert np.all(np.abs(maxima - np.abs(x).max(axis=1)) <= u * maxima)
             lims = ev["limits"][()]
             expected = {"bridge.span1.mid.az": [3.5, 5.0], "car1.body.az": [1.0, 1.3, 2.0]}
             np.testing.assert_array_equal(lims, expected.get(name, []))
@@ -118,10 +127,12 @@ def test_centring_keeps_the_deflection_std(pdem_file):
         t = f["time"][()]
         front = f["front_position"][()]
         stored = f[f"channels/{name}/pdf_std"][()]
+        moments = (f[f"channels/{name}/mean"][()], f[f"channels/{name}/std"][()])
     errors = {}
     for center in (True, False):
         settings = stochastic.StochasticSettings(center=center)
-        stats, _ = stochastic._channel_statistics(name, x, t, front, prob, "pdem", settings)
+        stats, _ = stochastic._channel_statistics(name, x, t, front, prob, "pdem", settings,
+                                                  moments=moments)
         errors[center] = np.max(np.abs(stats["pdf_std"] - stats["std"])) / stats["std"].max()
         if center:
             np.testing.assert_array_equal(stats["pdf_std"], stored)
@@ -266,11 +277,12 @@ def test_mcs_moments_reproducible_points_and_plot(study_file, pdem_file, tmp_pat
         np.testing.assert_array_equal(f["points"][()], mc_points(16, 20, rng=3)[0])
         prob = f["probabilities"][()]
         np.testing.assert_array_equal(prob, np.full(16, 1 / 16))
-        x = f["channels/bridge.span1.mid.z/samples"][()]
-        np.testing.assert_allclose(f["channels/bridge.span1.mid.z/mean"][()], x.mean(axis=0),
-                                   rtol=1e-12, atol=1e-18)
-        np.testing.assert_allclose(f["channels/bridge.span1.mid.z/std"][()], x.std(axis=0),
-                                   rtol=1e-10, atol=1e-15)
+        x = f["channels/bridge.span1.mid.z/samples"][()].astype(float)
+        u = 2.0 ** -24  # float32 storage, moments accumulated before rounding (see above)
+        assert np.all(np.abs(f["channels/bridge.span1.mid.z/mean"][()] - x.mean(axis=0))
+                      <= (1 + 1e-6) * u * np.abs(x).mean(axis=0))
+        assert np.all(np.abs(f["channels/bridge.span1.mid.z/std"][()] - x.std(axis=0))
+                      <= (1 + 1e-6) * u * np.sqrt((x ** 2).mean(axis=0)) + 1e-15)
         assert "pdf" not in f["channels/bridge.span1.mid.z"]
     assert main(["compare", str(pdem_file), str(out)]) == 0
     figs = tmp_path / "figs"
