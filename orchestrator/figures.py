@@ -6,7 +6,8 @@ For each stochastic channel of a result file (layout: :mod:`orchestrator.stochas
   surface over (train-front position, response), (b) its contours, (c) the mean and (d) the
   standard deviation (PDEM, with the MCS curves overlaid when an MCS file is given);
 * ``<channel>_pdf_slices.png`` — like Fig. 8: the density at chosen instants, with the weighted
-  kernel density of the samples for comparison;
+  kernel density of the samples and, when an MCS file is given, its histogram at the same
+  instant for comparison;
 * ``<channel>_extreme.png`` — the density of the extreme value ``max_t |X|`` over the passage,
   the EN 1990 limits marked and their exceedance probabilities written on the figure.
 
@@ -54,7 +55,8 @@ def _read(path: str | Path) -> dict:
         for name, g in f["channels"].items():
             ch = {"unit": str(g.attrs.get("unit", "")),
                   "description": str(g.attrs.get("description", ""))}
-            for key in ("mean", "std", "pdf", "pdf_grid", "pdf_time", "pdf_front_position"):
+            for key in ("mean", "std", "pdf", "pdf_grid", "pdf_time", "pdf_front_position",
+                        "hist", "hist_edges", "hist_time"):
                 if key in g:
                     ch[key] = g[key][()]
             if "extreme" in g:
@@ -62,8 +64,25 @@ def _read(path: str | Path) -> dict:
                 ch["extreme"] = {k: e[k][()] for k in e}
                 ch["extreme"]["labels"] = [s for s in str(e["limits"].attrs.get("labels", ""))
                                            .split(";") if s]
-            ch["samples"] = g["samples"][()] if "pdf" in g else None  # for the slices
+            # the slices read only the columns they show (_columns), never the whole histories
+            ch["samples"] = f"channels/{name}/samples" if "pdf" in g and "samples" in g \
+                else None
             out["channels"][name] = ch
+    return out
+
+
+def _columns(path: Path, dataset: str, steps: list[int]) -> np.ndarray:
+    """Columns ``steps`` of a stored ``(n_samples, n_steps)`` dataset, shape
+    (n_samples, len(steps)), read chunk by chunk (memory: the columns, not the file)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        ds = f[dataset]
+        out = np.empty((ds.shape[0], len(steps)))
+        rows = max(1, ds.chunks[0] if ds.chunks else 1) * 64
+        for r in range(0, ds.shape[0], rows):
+            block = ds[r:r + rows]
+            out[r:r + block.shape[0]] = block[:, steps]
     return out
 
 
@@ -174,12 +193,18 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
                 if slices is None else np.asarray(slices, dtype=float)
             fig, axes = plt.subplots(1, len(pos), figsize=(3.2 * len(pos), 3.4),
                                      constrained_layout=True, squeeze=False)
-            for ax, xp in zip(axes[0], pos):
-                k = int(np.argmin(np.abs(xpos - xp)))
-                step = int(np.argmin(np.abs(front - xpos[k])))
+            ks = [int(np.argmin(np.abs(xpos - xp))) for xp in pos]
+            steps = [int(np.argmin(np.abs(front - xpos[k]))) for k in ks]
+            columns = _columns(data["path"], ch["samples"], steps)
+            for j, (ax, k) in enumerate(zip(axes[0], ks)):
                 ax.plot(grid, pdf[k], "b-", lw=1.2, label="PDEM (GPDEE)")
-                kde = weighted_kde(ch["samples"][:, step], data["probabilities"], grid)
+                kde = weighted_kde(columns[:, j], data["probabilities"], grid)
                 ax.plot(grid, kde, "k:", lw=1.0, label="weighted KDE of samples")
+                if other is not None and "hist" in other:  # the MCS histogram, same instant
+                    h = int(np.argmin(np.abs(other["hist_time"] - ch["pdf_time"][k])))
+                    ax.stairs(other["hist"][h], other["hist_edges"], color="r", lw=0.8,
+                              label="MCS histogram")
+                    ax.set_xlim(grid[0], grid[-1])
                 ax.set_title(f"front at {xpos[k]:.1f} m (t = {ch['pdf_time'][k]:.2f} s)",
                              fontsize=9)
                 ax.set_xlabel(ylab)

@@ -20,6 +20,7 @@ vertical frequency ``f₁`` (Yang, Yau & Wu, *Vehicle–Bridge Interaction Dynam
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -152,7 +153,9 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
         co-simulation agrees with it to 0.2 % of peak, ``tests/orchestrator``); ``None`` takes the
         study's engine.
     workers, scheduler
-        Executor of each study's samples.
+        Executor of the studies' samples: one pool of ``workers`` processes, or one client of
+        the scheduler, for the whole sweep (each worker keeps its model between the samples of
+        a study).
     json_path, figures : optional
         Where to write the summary JSON and the figures.
     settings : StochasticSettings, optional
@@ -163,7 +166,7 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     -------
     SweepOutcome
     """
-    from .stochastic import StochasticSettings, run_pdem
+    from .stochastic import StochasticSettings
 
     speeds = [float(v) for v in speeds_kmh]
     for case in cases:
@@ -184,25 +187,11 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
                                                    max(speeds) * 1.05)}
     files: dict = {}
     fig8: dict = {}
-    computed = 0
-    for case in cases:
-        per_case = {name: {"mean_of_max": [], "std_of_max": []} for name in settings.channels}
-        for v in speeds:
-            st = study.with_overrides({"train.speed_kmh": v, "track.irregularity": case})
-            path = _study_file(out, case, v)
-            logger.info("sweep: %s at %g km/h -> %s", case, v, path)
-            done = run_pdem(st, out=path, n_points=n_points, point_set_name=point_set_name, seed=seed,
-                     engine=engine, workers=workers, scheduler=scheduler, settings=settings,
-                     progress=progress)
-            computed += done.computed
-            summary = _summarise(path, settings.channels)
-            for name in settings.channels:
-                per_case[name]["mean_of_max"].append(summary[name]["mean_of_max"])
-                per_case[name]["std_of_max"].append(summary[name]["std_of_max"])
-            files[f"{case}@{v:g}"] = str(path)
-            if "fig8" in summary:
-                fig8[(case, v)] = summary["fig8"]
-        results["cases"][case] = per_case
+    with _sweep_executor(workers, scheduler) as (pool, client):
+        computed = _run_studies(study, out, speeds, cases, settings, results, files, fig8,
+                                dict(n_points=n_points, point_set_name=point_set_name, seed=seed,
+                                     engine=engine, workers=workers, scheduler=client,
+                                     settings=settings, progress=progress, pool=pool))
     outcome = SweepOutcome(results=results, files=files, wall_time=time.perf_counter() - t0,
                            computed=computed)
     if json_path is not None:
@@ -213,6 +202,54 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     if figures is not None:
         outcome.figures = plot_sweep(results, fig8, figures, study)
     return outcome
+
+
+@contextlib.contextmanager
+def _sweep_executor(workers: int, scheduler):
+    """``(pool, client)`` for a whole sweep: a local :class:`~pdem.study.WorkerPool`, a
+    dask client (connected once, to a given address), or neither (in-process)."""
+    from pdem.study import WorkerPool
+
+    if scheduler is not None:
+        import distributed
+
+        if isinstance(scheduler, distributed.Client):
+            yield None, scheduler
+            return
+        with distributed.Client(scheduler) as client:
+            yield None, client
+        return
+    if int(workers) > 1:
+        with WorkerPool(int(workers), preload=("orchestrator.stochastic",)) as pool:
+            yield pool, None
+        return
+    yield None, None
+
+
+def _run_studies(study: Study, out: Path, speeds, cases, settings, results: dict, files: dict,
+                 fig8: dict, options: dict) -> int:
+    """Run (or resume) every study of the sweep and summarise it into ``results``; returns
+    the samples computed."""
+    from .stochastic import run_pdem
+
+    computed = 0
+    for case in cases:
+        per_case = {name: {"mean_of_max": [], "std_of_max": []} for name in settings.channels}
+        for v in speeds:
+            st = study.with_overrides({"train.speed_kmh": v, "track.irregularity": case})
+            path = _study_file(out, case, v)
+            logger.info("sweep: %s at %g km/h -> %s", case, v, path)
+            done = run_pdem(st, out=path, **options)
+            computed += done.computed
+            summary = _summarise(path, settings.channels)
+            for name in settings.channels:
+                per_case[name]["mean_of_max"].append(summary[name]["mean_of_max"])
+                per_case[name]["std_of_max"].append(summary[name]["std_of_max"])
+            files[f"{case}@{v:g}"] = str(path)
+            if "fig8" in summary:
+                fig8[(case, v)] = summary["fig8"]
+        results["cases"][case] = per_case
+    return computed
 
 
 def _fastest(speeds: dict, n: int = 3):

@@ -22,6 +22,7 @@ import pytest
 from pdem.study import (
     DriverConfig,
     SampleFailureError,
+    WorkerPool,
     run_samples,
     weighted_moments,
 )
@@ -168,15 +169,36 @@ def test_model_built_once_per_worker(tmp_path):
 
 
 class BuildLogFactory:
-    def __init__(self, path):
+    def __init__(self, path, tag=""):
         self.path = path
+        self.tag = tag
 
     def __call__(self):
         import os
 
         with open(self.path, "a") as f:
-            f.write(f"{os.getpid()}\n")
+            f.write(f"{os.getpid()}{self.tag}\n")
         return Oscillator()
+
+
+def test_one_pool_serves_many_studies_each_worker_builds_each_model_once(tmp_path):
+    """Two studies (two factories) on one WorkerPool: the same two processes run both, each
+    builds each study's model at most once, and the samples equal the in-process ones."""
+    n = 12
+    pts, _ = midpoints(n)
+    ref, _ = collect(Factory(), pts, range(n), DriverConfig(progress=False))
+    built = tmp_path / "built.txt"
+    with WorkerPool(2) as pool:
+        for tag in ("-a", "-b"):
+            store, report = collect(BuildLogFactory(str(built), tag), pts, range(n),
+                                    DriverConfig(pool=pool, progress=False))
+            assert report.ok and report.executor == "pool"
+            for name in ("x", "v"):
+                np.testing.assert_array_equal(as_array(store, name, n), as_array(ref, name, n))
+    lines = built.read_text().split()
+    assert len(lines) == len(set(lines))  # no (process, study) pair built twice
+    assert len({line[:-2] for line in lines}) <= 2  # the pool's two processes, not four
+    assert {line[-2:] for line in lines} == {"-a", "-b"}
 
 
 def test_batched_model_uses_run_batch():
