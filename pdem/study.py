@@ -10,8 +10,10 @@ and reused for every sample that worker computes):
 * optionally ``model.close()`` — release resources when the worker is done with it.
 
 :func:`run_samples` evaluates the model at the pending sample indices and hands every finished
-sample to a **sink** ``sink(index, outputs)`` in the calling process, as it arrives (so a sink that
-writes to a file makes the run resumable: what is written stays written). Three executors, chosen
+sample to a **sink** ``sink(index, outputs)`` in the calling process, in the order of the pending
+indices (so a sink that writes to a file makes the run resumable: what is written stays written;
+and a sink that accumulates statistics gets the same sequence, so the same rounding, from every
+executor). Three executors, chosen
 by :class:`DriverConfig`:
 
 * in-process (``workers=1``, no scheduler);
@@ -388,6 +390,48 @@ class _Progress:
             self.bar.close()
 
 
+class _InOrder:
+    """Hands results to the sink in the order of the pending indices, whatever order they
+    finish in (a pool or a cluster completes them out of order), so that a sink that
+    accumulates (running moments) sees the same sequence, hence the same rounding, on every
+    executor. A result waits until every index before it has arrived or failed; the
+    executors stop submitting while ``backlog`` (results waiting) is large."""
+
+    def __init__(self, order: Sequence[int], sink: Sink):
+        self.sink = sink
+        self.order = list(order)
+        self.next = 0
+        self.waiting: dict[int, Any] = {}
+
+    @property
+    def backlog(self) -> int:
+        return len(self.waiting)
+
+    def __call__(self, index: int, outputs: Any) -> None:
+        self.waiting[index] = outputs
+        self._drain()
+
+    def skip(self, index: int) -> None:
+        """A failed index: the ones after it need not wait for it."""
+        self.waiting[index] = None
+        self._drain()
+
+    def _drain(self) -> None:
+        while self.next < len(self.order) and self.order[self.next] in self.waiting:
+            index = self.order[self.next]
+            outputs = self.waiting.pop(index)
+            self.next += 1
+            if outputs is not None:
+                self.sink(index, outputs)
+
+    def flush(self) -> None:
+        """Hand over whatever waits (the run stopped early), in index order."""
+        for index in sorted(self.waiting):
+            outputs = self.waiting.pop(index)
+            if outputs is not None:
+                self.sink(index, outputs)
+
+
 def _deliver(results: list[tuple], sink: Sink, report: DriverReport, bar: _Progress) -> None:
     for item in results:
         if item[0] == "ok":
@@ -396,7 +440,16 @@ def _deliver(results: list[tuple], sink: Sink, report: DriverReport, bar: _Progr
         else:
             _, index, error, attempts, details = item
             report.failures.append(SampleFailure(index, error, attempts, details))
+            skip = getattr(sink, "skip", None)
+            if skip is not None:
+                skip(index)
         bar.update(1)
+
+
+def _may_submit(running: Mapping, window: int, sink: Sink, cfg: "DriverConfig") -> bool:
+    """Below the in-flight window, and not too many results waiting for an earlier one."""
+    backlog = getattr(sink, "backlog", 0)
+    return len(running) < window and (not running or backlog < 4 * window * cfg.batch_size)
 
 
 def run_samples(
@@ -420,7 +473,9 @@ def run_samples(
         The pending samples (e.g. those not yet in a result file), each in ``[0, n_samples)``.
     sink : callable
         ``sink(index, outputs)`` with ``outputs`` a dict name → ndarray (n_steps,); called in
-        this process, once per finished sample, in completion order.
+        this process, once per finished sample, in the order of ``indices`` (a sample that
+        finishes early waits for the ones before it, so every executor feeds the sink the
+        same sequence; failed samples are skipped).
     config : DriverConfig, optional
         Executor, batching, retries, progress.
     total : int, optional
@@ -454,6 +509,8 @@ def run_samples(
     report = DriverReport()
     t0 = time.perf_counter()
     bar = _Progress(n_total, n_total - len(todo), cfg)
+    in_order = _InOrder(todo, sink)
+    sink = in_order
     try:
         if not todo:
             pass
@@ -476,6 +533,7 @@ def run_samples(
             finally:
                 holder.discard()
     finally:
+        in_order.flush()
         bar.close()
         report.wall_time = time.perf_counter() - t0
     if report.failures:
@@ -492,7 +550,7 @@ def _run_pool(pool: WorkerPool, factory, pts, tasks, sink, cfg, batched, report,
     running: dict[cf.Future, list[int]] = {}
     try:
         while queue or running:
-            while queue and len(running) < window:
+            while queue and _may_submit(running, window, sink, cfg):
                 task = queue.pop()
                 running[pool.submit(_pool_task, token, blob, task, pts[task], cfg.retries,
                                     batched)] = task
@@ -525,7 +583,7 @@ def _run_dask(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
     [remote_factory] = client.scatter([factory], broadcast=True)
     try:
         while queue or running:
-            while queue and len(running) < window:
+            while queue and _may_submit(running, window, sink, cfg):
                 task = queue.pop()
                 fut = client.submit(_dask_task, token, remote_factory, task, pts[task],
                                     cfg.retries, batched, pure=False)
