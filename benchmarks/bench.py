@@ -29,6 +29,11 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
 ``speedup_2_workers``
     Wall time of 8 co-simulation samples of the default study with 1 worker (in-process) ÷ with
     2 (spawn pool through :func:`pdem.study.run_samples`, pool start-up included). Target ≥ 1.7.
+
+``speedup_2_workers_32``
+    The same on 32 samples, the way ``trainbridge pdem --workers 2`` runs them: a
+    :class:`pdem.study.WorkerPool` started for the command (start-up included: processes,
+    imports, each worker's FMU instances built once). Target ≥ 1.8.
 """
 
 from __future__ import annotations
@@ -191,6 +196,35 @@ def speedup_2_workers(fmu_dir=None, n_samples: int = 8) -> dict:
                 f"{walls[1]:.1f} s, 2 spawn workers {walls[2]:.1f} s (start-up included)")}
 
 
+def speedup_2_workers_32(fmu_dir=None, n_samples: int = 32) -> dict:
+    """Wall time with 1 worker ÷ with a 2-process :class:`~pdem.study.WorkerPool` on
+    ``n_samples`` co-simulation samples, pool start-up included."""
+    from orchestrator.interface import irregularity_model
+    from orchestrator.stochastic import DEFAULT_CHANNELS, TrainBridgeFactory
+    from pdem.points import point_set
+    from pdem.study import DriverConfig, WorkerPool, run_samples
+
+    study = _default_stochastic_study()
+    points, _ = point_set("gp", n_samples, irregularity_model(study).n_dim)
+    factory = TrainBridgeFactory(study, "cosim", DEFAULT_CHANNELS, fmu_dir)
+    t0 = time.perf_counter()
+    report = run_samples(factory, points, range(n_samples), lambda i, out: None,
+                         DriverConfig(workers=1, progress=False))
+    serial = time.perf_counter() - t0
+    report.raise_for_failures()
+    t0 = time.perf_counter()
+    with WorkerPool(2, preload=("orchestrator.stochastic",)) as pool:
+        report = run_samples(factory, points, range(n_samples), lambda i, out: None,
+                             DriverConfig(pool=pool, progress=False))
+    pooled = time.perf_counter() - t0
+    report.raise_for_failures()
+    return {"speedup_2_workers_32": serial / pooled,
+            "speedup_2_workers_32_method": (
+                f"{n_samples} cosim samples of the default study: 1 worker (in-process) "
+                f"{serial:.1f} s, a 2-process WorkerPool {pooled:.1f} s (pool start-up, "
+                f"imports and FMU instantiation included)")}
+
+
 def monolithic_us_per_step(fmu_dir=None, batch: int = 300,
                            channels=("bridge.span1.mid.az", "bridge.span1.mid.z",
                                      "car1.body.az", "car1.body.z")) -> dict:
@@ -228,6 +262,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "monolithic_us_per_step": monolithic_us_per_step,
     "gpdee_fraction": gpdee_fraction,
     "speedup_2_workers": speedup_2_workers,
+    "speedup_2_workers_32": speedup_2_workers_32,
 }
 
 

@@ -35,6 +35,10 @@ logger = logging.getLogger(__name__)
 __all__ = ["ResultWriter", "write_run", "read_result", "ResultFileError"]
 
 
+#: Datasets of at least this many elements besides the histories are compressed as well.
+_COMPRESS_FROM = 16384
+
+
 class ResultFileError(ValueError):
     """A result file cannot be created or resumed (the message says why)."""
 
@@ -288,7 +292,11 @@ class ResultWriter:
     def _replace(self, key: str, data: np.ndarray) -> None:
         if key in self._file:
             del self._file[key]
-        self._file.create_dataset(key, data=data)
+        data = np.asarray(data)
+        # large statistics (densities, histograms: mostly zeros) are stored compressed too
+        big = data.ndim > 0 and data.size >= _COMPRESS_FROM
+        self._file.create_dataset(key, data=data, compression="gzip" if big else None,
+                                  shuffle=big)
 
     # -- closing ------------------------------------------------------------------------------
 
