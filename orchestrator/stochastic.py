@@ -18,9 +18,16 @@ File layout added to ``shared/spec/interfaces.md``'s (all under the same file):
   ``point_seed`` (-1: none), ``samples_wall_time`` [s] (the deterministic runs, summed over
   sessions), ``statistics_wall_time`` [s] (GPDEE and extreme values), ``wall_time`` [s] (total);
 * ``points`` ``(n_samples, n_dim)`` in ``[0, 1)``, ``probabilities`` ``(n_samples,)``;
-* ``channels/<name>/samples`` ``(n_samples, n_steps)`` — the stochastic channels only;
-* ``channels/<name>/mean``, ``std`` ``(n_steps,)``: the probability-weighted moments of the
-  samples (for MCS with ``P = 1/n``: the sample mean and the population standard deviation);
+* ``channels/<name>/samples`` ``(keep_samples, n_steps)`` — the stochastic channels only, float32
+  unless the study's ``output.precision`` is 64 (root attribute ``keep_samples``: every sample
+  for PDEM, ``min(n, 5000)`` for MCS unless ``StochasticSettings.keep_samples`` says otherwise);
+* ``channels/<name>/running/`` — the running statistics (:class:`_RunningStatistics`) of the
+  samples marked ``done``, from which a resumed run continues;
+* MCS only: ``channels/<name>/hist`` ``(n_times, n_bins)``, ``hist_edges``, ``hist_time``,
+  ``hist_front_position`` — the histogram of every sample at the density instants;
+* ``channels/<name>/mean``, ``std`` ``(n_steps,)``: the probability-weighted moments of every
+  sample (for MCS with ``P = 1/n``: the sample mean and the population standard deviation),
+  accumulated in float64 as the samples arrive, before their histories are rounded for storage;
 * PDEM only: ``channels/<name>/pdf`` ``(n_times, n_grid)`` [1/unit], ``pdf_grid`` ``(n_grid,)``
   [unit] (attribute ``gpdee_seconds``: the solve's wall time), ``pdf_time`` ``(n_times,)`` [s]
   (every ``pdf_every``-th analysis step; the GPDEE itself is solved on every step, by default
