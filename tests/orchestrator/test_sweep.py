@@ -71,3 +71,56 @@ def test_cli_rejects_bad_case_and_speeds(tmp_path, capsys):
     assert "bumpy" in capsys.readouterr().err
     assert main(["sweep", "--speeds", "400:100:10", "--out-dir", str(tmp_path)]) == 2
     assert "--speeds" in capsys.readouterr().err
+
+
+class InProcessPool:
+    """Stands in for :class:`pdem.study.WorkerPool` (same interface, runs each task here) and
+    counts how many pools a command starts and what runs on them."""
+
+    started: list = []
+
+    def __init__(self, workers, mp_context="spawn", preload=()):
+        self.workers = workers
+        self.tasks = []
+        self.closed = False
+        InProcessPool.started.append(self)
+
+    def submit(self, fn, *args):
+        import concurrent.futures as cf
+
+        self.tasks.append(fn.__name__)
+        fut = cf.Future()
+        fut.set_result(fn(*args))
+        return fut
+
+    def close(self, cancel=False):
+        self.closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def test_sweep_starts_one_pool_for_all_its_studies(tmp_path, monkeypatch):
+    """Two studies with --workers 2: one pool, started once and closed once, runs the samples
+    and the GPDEE of both; the summary equals the in-process sweep's."""
+    import pdem.study
+
+    monkeypatch.setattr(pdem.study, "WorkerPool", InProcessPool)
+    InProcessPool.started = []
+    study = load_study(None, SMALL)
+    kw = dict(speeds_kmh=[180.0, 300.0], cases=["vertical"], n_points=5, engine="monolithic",
+              progress=False)
+    pooled = run_sweep(study, out_dir=tmp_path / "pooled", workers=2, **kw)
+    [pool] = InProcessPool.started
+    assert pool.closed and pool.workers == 2
+    assert pool.tasks.count("_pool_task") >= 2  # both studies' samples ran on it
+    serial = run_sweep(study, out_dir=tmp_path / "serial", workers=1, **kw)
+    assert len(InProcessPool.started) == 1
+    # batches of 3 + 2 samples instead of one of 5: equal up to the rounding of the batch
+    for name, got in pooled.results["cases"]["vertical"].items():
+        ref = serial.results["cases"]["vertical"][name]
+        assert got["mean_of_max"] == pytest.approx(ref["mean_of_max"], rel=1e-9)
+        assert got["std_of_max"] == pytest.approx(ref["std_of_max"], rel=1e-6)
