@@ -330,8 +330,8 @@ class WorkerPool:
             max_workers=self.workers, mp_context=multiprocessing.get_context(mp_context),
             initializer=_pool_init, initargs=(tuple(preload),))
         # start every process now: the executor would otherwise spawn one per submitted task
-        for future in [self.executor.submit(int, 0) for _ in range(self.workers)]:
-            future.add_done_callback(lambda f: f.exception())
+        for _ in range(self.workers):
+            self.executor.submit(int, 0)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         """Run ``fn(*args)`` in a worker process."""
