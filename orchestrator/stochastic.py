@@ -405,6 +405,12 @@ class _RunningStatistics:
                 state = {key: writer.attr(key, None, f"{base}/hist")
                          for key in ("count", "k", "j0", "lo", "hi")}
                 state["counts"] = writer.read(f"{base}/hist")
+                if state["counts"].shape != (hist_steps.size, n_bins):
+                    raise ResultFileError(
+                        f"cannot resume {writer.path}: its histogram of {name} has "
+                        f"{state['counts'].shape} instants x bins, these settings "
+                        f"{(hist_steps.size, n_bins)} (the --pdf-every and --grid of the "
+                        "first run)")
                 self.hist[name] = AlignedHistogram.from_state(state)
 
     def __call__(self, index: int, outputs: Mapping[str, np.ndarray]) -> None:
