@@ -4,6 +4,7 @@ Run::
 
     python benchmarks/scaling.py --json scaling.json [--samples 100,1000,5000]
         [--channels 4,20] [--channels-samples 1000] [--big 20000] [--workers 2] [--out-dir DIR]
+        [--config STUDY.toml]
 
 Every measurement is one ``trainbridge`` command (MCS of the default study on the monolithic
 engine, the storage defaults: float32 histories, gzip + shuffle, the first 5000 histories kept)
@@ -68,8 +69,12 @@ def _measure(argv: list[str], out: Path | None, n_samples: int | None) -> dict:
     return row
 
 
+#: ``--config FILE`` of every command (empty: the default study).
+_CONFIG: list[str] = []
+
+
 def _mcs(out: Path, n: int, channels: str, workers: int) -> list[str]:
-    return ["-q", "mcs", "--engine", "monolithic", "--samples", str(n), "--seed", "0",
+    return ["-q", "mcs", *_CONFIG, "--engine", "monolithic", "--samples", str(n), "--seed", "0",
             "--channels", channels, "--workers", str(workers), "--overwrite", "--out", str(out)]
 
 
@@ -87,11 +92,17 @@ def main(argv=None) -> int:
                         help="also MCS-N, PDEM-300, and compare and plot of the two")
     parser.add_argument("--workers", type=int, default=2, metavar="N")
     parser.add_argument("--out-dir", default="results/scaling", metavar="DIR")
+    parser.add_argument("--config", default=None, metavar="STUDY.toml",
+                        help="study of every command (default: the paper's case)")
     args = parser.parse_args(argv)
+    if args.config:
+        _CONFIG[:] = ["--config", str(args.config)]
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results: dict = {"machine": os.uname().nodename, "cpus": os.cpu_count(),
-                     "workers": args.workers, "samples": [], "channels": [], "big": {}}
+                     "workers": args.workers, "study": args.config or "default",
+                     "load_average_at_start": os.getloadavg(), "samples": [],
+                     "channels": [], "big": {}}
 
     def save() -> None:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
@@ -133,7 +144,7 @@ def main(argv=None) -> int:
         results["samples"].append({"n_channels": 4, **results["big"]["mcs"]})
         save()
         results["big"]["pdem"] = {"n_samples": 300, **_measure(
-            ["-q", "pdem", "--engine", "monolithic", "--workers", str(args.workers),
+            ["-q", "pdem", *_CONFIG, "--engine", "monolithic", "--workers", str(args.workers),
              "--overwrite", "--out", str(pdem)], pdem, 300)}
         save()
         results["big"]["compare"] = _measure(["compare", str(pdem), str(mcs)], None, None)
