@@ -447,9 +447,10 @@ def _deliver(results: list[tuple], sink: Sink, report: DriverReport, bar: _Progr
 
 
 def _may_submit(running: Mapping, window: int, sink: Sink, cfg: "DriverConfig") -> bool:
-    """Below the in-flight window, and not too many results waiting for an earlier one."""
+    """Below the in-flight window, and fewer than a window of results waiting for an earlier
+    one (so the results held in memory stay within two windows, however slow one task is)."""
     backlog = getattr(sink, "backlog", 0)
-    return len(running) < window and (not running or backlog < 4 * window * cfg.batch_size)
+    return len(running) < window and (not running or backlog < window * cfg.batch_size)
 
 
 def run_samples(
