@@ -29,7 +29,7 @@ from .layout import TimeGrid, TrainLayout
 from .study import Study
 
 if TYPE_CHECKING:
-    from pdem.irregularity import IrregularityModel, TrackIrregularity
+    from pdem.irregularity import TrackIrregularity
 
 logger = logging.getLogger(__name__)
 

@@ -201,7 +201,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
                               front_position=grid.front_positions,
                               channels={c: (catalogue[c].unit, catalogue[c].description)
                                         for c in names},
-                              n_samples=1, attrs=meta, resume=False)
+                              n_samples=1, attrs=meta, resume=False, precision=64)
         try:
             writer.write_sample(0, mean)
             writer.write_array("wavenumbers", model.omegas)

@@ -11,6 +11,13 @@ Root attributes: ``study`` (the study as TOML text), ``version``, ``engine``, ``
 ``done`` ``(n_samples,)`` marks the samples written, so reopening the same file with the same study
 gives :meth:`ResultWriter.pending` = the samples still to compute. Every sample is flushed to disk
 when written.
+
+Storage at scale: the histories are stored in float32 by default (``precision=64`` keeps
+float64), chunked one sample per chunk and compressed with HDF5's standard gzip filter behind the
+byte shuffle (readable by any HDF5 tool, MATLAB included). ``keep_samples=K`` stores the histories
+of the first ``K`` samples only (``channels/<name>/samples`` is then ``(K, n_points)``); the
+statistics of every sample are accumulated by the caller (:mod:`pdem.streaming`) and written with
+:meth:`ResultWriter.store`.
 """
 
 from __future__ import annotations
@@ -32,6 +39,10 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["ResultWriter", "write_run", "read_result", "ResultFileError", "check_result_file",
            "missing_statistics"]
+
+
+#: Datasets of at least this many elements besides the histories are compressed as well.
+_COMPRESS_FROM = 16384
 
 
 class ResultFileError(ValueError):
@@ -64,6 +75,11 @@ class ResultWriter:
     resume : bool
         Reopen an existing compatible file instead of refusing to overwrite it. With ``False``
         an existing file is replaced.
+    precision : {32, 64}
+        Bits of the stored histories (float32 by default: seven significant digits, beyond any
+        response's accuracy; the statistics are accumulated in float64 before rounding).
+    keep_samples : int, optional
+        Store the histories of samples ``0 … keep_samples − 1`` only (default: every sample).
 
     Examples
     --------
@@ -76,8 +92,16 @@ class ResultWriter:
     def __init__(self, path: str | Path, *, study_toml: str, engine: str, coupling: str,
                  time: np.ndarray, front_position: np.ndarray,
                  channels: Mapping[str, tuple[str, str]], n_samples: int = 1,
-                 attrs: Mapping[str, object] | None = None, resume: bool = True):
+                 attrs: Mapping[str, object] | None = None, resume: bool = True,
+                 precision: int = 32, keep_samples: int | None = None):
         import h5py
+
+        if precision not in (32, 64):
+            raise ValueError(f"precision must be 32 or 64, got {precision!r}")
+        keep = int(n_samples) if keep_samples is None else int(keep_samples)
+        if not 0 <= keep <= n_samples:
+            raise ValueError(f"keep_samples must lie in [0, {n_samples}], got {keep_samples!r}")
+        self.keep_samples = keep
 
         if int(n_samples) != n_samples or n_samples < 1:
             raise ValueError(f"n_samples must be a positive integer, got {n_samples}")
@@ -120,8 +144,11 @@ class ResultWriter:
             g = grp.create_group(name)
             g.attrs["unit"] = unit
             g.attrs["description"] = description
-            g.create_dataset("samples", shape=(self.n_samples, self.n_points), dtype="f8",
-                             fillvalue=np.nan, chunks=(1, self.n_points), fletcher32=True)
+            g.create_dataset("samples", shape=(keep, self.n_points),
+                             dtype="f4" if precision == 32 else "f8", fillvalue=np.nan,
+                             chunks=(1, self.n_points) if keep else None,
+                             compression="gzip" if keep else None, shuffle=bool(keep),
+                             fletcher32=bool(keep))
         f.close()
         os.replace(tmp, self.path)  # the complete skeleton appears at once (filelock.py)
         self._file = h5py.File(self.path, "r+")
@@ -136,6 +163,11 @@ class ResultWriter:
             problems.append("its time grid differs")
         if "done" not in f or f["done"].shape != (n_samples,):
             problems.append(f"it does not hold {n_samples} samples")
+        kept = {f[f"channels/{c}/samples"].shape[0] for c in self.channels
+                if f"channels/{c}/samples" in f}
+        if kept and kept != {self.keep_samples}:
+            problems.append(f"it keeps the histories of {sorted(kept)} samples, not "
+                            f"{self.keep_samples}")
         missing = [c for c in self.channels if f"channels/{c}/samples" not in f]
         if missing:
             problems.append(f"it lacks channels {missing}")
@@ -155,15 +187,20 @@ class ResultWriter:
         """Indices of the samples not yet written."""
         return [int(i) for i in np.flatnonzero(~self.done_mask)]
 
-    def write_sample(self, index: int, channels: Mapping[str, np.ndarray]) -> None:
+    def write_sample(self, index: int, channels: Mapping[str, np.ndarray],
+                     mark_done: bool = True) -> None:
         """Write sample ``index`` of every channel and mark it done (flushed to disk).
 
         Parameters
         ----------
         index : int
-            ``0 <= index < n_samples``.
+            ``0 <= index < n_samples``; beyond ``keep_samples`` the histories are checked but
+            not stored.
         channels : mapping of str to ndarray, each shape (n_points,)
             Must hold every channel of the file.
+        mark_done : bool
+            Mark it done and flush; ``False`` leaves that to :meth:`mark_done` (a caller that
+            checkpoints running statistics marks the samples they include).
         """
         if not (0 <= index < self.n_samples):
             raise IndexError(f"sample index must be in [0, {self.n_samples}), got {index}")
@@ -175,8 +212,18 @@ class ResultWriter:
             if values.shape != (self.n_points,):
                 raise ValueError(f"channel {name}: shape {values.shape}, expected "
                                  f"({self.n_points},)")
-            self._file[f"channels/{name}/samples"][index] = values
-        self._file["done"][index] = True
+            if index < self.keep_samples:
+                self._file[f"channels/{name}/samples"][index] = values
+        if mark_done:
+            self.mark_done([index])
+
+    def mark_done(self, indices: Sequence[int]) -> None:
+        """Mark samples done and flush the file."""
+        if len(indices):
+            done = self._file["done"]
+            flags = done[()]
+            flags[np.asarray(indices, dtype=int)] = True
+            done[...] = flags
         self._file.flush()
 
     def write_samples(self, channels: Mapping[str, np.ndarray]) -> None:
@@ -186,7 +233,7 @@ class ResultWriter:
             if values.shape != (self.n_samples, self.n_points):
                 raise ValueError(f"channel {name}: shape {values.shape}, expected "
                                  f"({self.n_samples}, {self.n_points})")
-            self._file[f"channels/{name}/samples"][...] = values
+            self._file[f"channels/{name}/samples"][...] = values[:self.keep_samples]
         self._file["done"][...] = True
         self._file.flush()
 
@@ -234,6 +281,10 @@ class ResultWriter:
         """An attribute of the root (default) or of the object at ``path``."""
         return self._file[path].attrs.get(key, default)
 
+    def has(self, path: str) -> bool:
+        """Whether the file holds a group or dataset at ``path``."""
+        return path in self._file
+
     def read(self, path: str) -> np.ndarray:
         """The whole dataset at ``path`` (e.g. ``channels/<name>/samples``)."""
         return self._file[path][()]
@@ -241,6 +292,19 @@ class ResultWriter:
     def flush(self) -> None:
         """Push everything written so far to disk."""
         self._file.flush()
+
+    def store(self, key: str, data: np.ndarray, **attrs: object) -> None:
+        """Write the dataset ``key`` (overwritten in place when its shape and type match, so a
+        state rewritten at every checkpoint does not grow the file) and its attributes."""
+        data = np.asarray(data)
+        ds = self._file.get(key)
+        if ds is None or ds.shape != data.shape or ds.dtype != data.dtype:
+            self._replace(key, data)
+            ds = self._file[key]
+        else:
+            ds[...] = data
+        for name, value in attrs.items():
+            ds.attrs[name] = value
 
     def _replace(self, key: str, data: np.ndarray) -> None:
         if key in self._file:
@@ -285,7 +349,7 @@ class ResultWriter:
         f.attrs["statistics_complete"] = False
         f.flush()
         for rel in list(channel):
-            if rel != "samples":
+            if rel not in ("samples", "running"):  # running: the streaming state (resume)
                 del channel[rel]
         for rel in list(f[stage]):
             f.move(f"{stage}/{rel}", f"channels/{name}/{rel}")
@@ -322,11 +386,14 @@ class ResultWriter:
 
 
 def _create_checked(parent, key: str, data: np.ndarray):
-    """A dataset with a Fletcher-32 checksum per chunk, so that damage is found on reading."""
+    """A dataset with a Fletcher-32 checksum per chunk, so that damage is found on reading;
+    large ones (densities, histograms: mostly zeros) are stored compressed too."""
     data = np.asarray(data)
     if data.ndim == 0 or data.size == 0:
         return parent.create_dataset(key, data=data)
-    return parent.create_dataset(key, data=data, fletcher32=True)
+    big = data.size >= _COMPRESS_FROM
+    return parent.create_dataset(key, data=data, fletcher32=True,
+                                 compression="gzip" if big else None, shuffle=big)
 
 
 def channel_digest(group) -> str:
@@ -482,6 +549,8 @@ def write_run(path: str | Path, result, study_toml: str,
     The whole file is written under a temporary name in the same folder and renamed into place
     (:mod:`orchestrator.filelock`), so a reader never sees it half written. The root
     ``wall_time`` is the run's own wall time; ``attrs`` are further root attributes.
+    A single run is stored in float64 (it is one history per channel; the float32 default is
+    for studies of many samples).
     """
     path = Path(path)
     tmp = temporary_path(path)
@@ -493,7 +562,7 @@ def write_run(path: str | Path, result, study_toml: str,
                           front_position=result.front_position,
                           channels={c: (result.units[c], result.descriptions[c])
                                     for c in result.channels},
-                          n_samples=1, resume=False, attrs=extra)
+                          n_samples=1, resume=False, precision=64, attrs=extra)
     try:
         writer.write_sample(0, result.channels)
         for name in writer.channels:

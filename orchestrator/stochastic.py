@@ -18,9 +18,16 @@ File layout added to ``docs/interfaces.md``'s (all under the same file):
   ``point_seed`` (-1: none), ``samples_wall_time`` [s] (the deterministic runs, summed over
   sessions), ``statistics_wall_time`` [s] (GPDEE and extreme values), ``wall_time`` [s] (total);
 * ``points`` ``(n_samples, n_dim)`` in ``[0, 1)``, ``probabilities`` ``(n_samples,)``;
-* ``channels/<name>/samples`` ``(n_samples, n_steps)`` — the stochastic channels only;
-* ``channels/<name>/mean``, ``std`` ``(n_steps,)``: the probability-weighted moments of the
-  samples (for MCS with ``P = 1/n``: the sample mean and the population standard deviation);
+* ``channels/<name>/samples`` ``(keep_samples, n_steps)`` — the stochastic channels only, float32
+  unless the study's ``output.precision`` is 64 (root attribute ``keep_samples``: every sample
+  for PDEM, ``min(n, 5000)`` for MCS unless ``StochasticSettings.keep_samples`` says otherwise);
+* ``channels/<name>/running/`` — the running statistics (:class:`_RunningStatistics`) of the
+  samples marked ``done``, from which a resumed run continues;
+* MCS only: ``channels/<name>/hist`` ``(n_times, n_bins)``, ``hist_edges``, ``hist_time``,
+  ``hist_front_position`` — the histogram of every sample at the density instants;
+* ``channels/<name>/mean``, ``std`` ``(n_steps,)``: the probability-weighted moments of every
+  sample (for MCS with ``P = 1/n``: the sample mean and the population standard deviation),
+  accumulated in float64 as the samples arrive, before their histories are rounded for storage;
 * PDEM only: ``channels/<name>/pdf`` ``(n_times, n_grid)`` [1/unit], ``pdf_grid`` ``(n_grid,)``
   [unit] (attribute ``gpdee_seconds``: the solve's wall time), ``pdf_time`` ``(n_times,)`` [s]
   (every ``pdf_every``-th analysis step; the GPDEE itself is solved on every step, by default
@@ -43,7 +50,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import time
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -150,6 +156,10 @@ class StochasticSettings:
         ``min(50, ceil(n / workers))`` so that every worker gets work.
     fmu_dir : str, optional
         FMU directory for the co-simulation (default: the study's, then the build cache).
+    keep_samples : int, optional
+        Store the histories of the first ``keep_samples`` samples only (MCS; default: all for
+        PDEM, whose GPDEE needs them, and ``min(n, 5000)`` for MCS). Moments, maxima and the
+        MCS histogram always include every sample.
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
@@ -161,6 +171,7 @@ class StochasticSettings:
     densities: tuple[str, ...] | None = None
     batch_size: int | None = None
     fmu_dir: str | None = None
+    keep_samples: int | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -174,6 +185,11 @@ class StochasticSettings:
         if self.batch_size is not None and (int(self.batch_size) != self.batch_size
                                             or self.batch_size < 1):
             raise StudyError("batch_size", f"must be a positive integer, got {self.batch_size!r}")
+        if self.keep_samples is not None and (isinstance(self.keep_samples, bool)
+                                              or int(self.keep_samples) != self.keep_samples
+                                              or self.keep_samples < 0):
+            raise StudyError("--keep-samples", f"must be a non-negative integer, got "
+                                               f"{self.keep_samples!r}")
 
 
 @dataclass
@@ -395,10 +411,119 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
                  steps=step_setting(study), samples=setting, out=out)
 
 
+#: Seconds between checkpoints of a study's running statistics and ``done`` marks (a killed
+#: run recomputes at most the samples of the last few seconds).
+CHECKPOINT_SECONDS = 2.0
+
+
+def _pdf_steps(n_steps: int, pdf_every: int) -> np.ndarray:
+    """Indices of the stored density instants: every ``pdf_every``-th step and the last."""
+    keep = np.arange(0, n_steps, pdf_every)
+    if keep[-1] != n_steps - 1:
+        keep = np.append(keep, n_steps - 1)
+    return keep
+
+
+class _RunningStatistics:
+    """The sink of a study: every arriving sample is folded into float64 running statistics.
+
+    Per channel: the weighted moments (:class:`pdem.streaming.WeightedMoments`), the maximum
+    ``max_t |X|`` of every sample and, for MCS, the histogram at the density instants
+    (:class:`pdem.streaming.AlignedHistogram`); the history itself is handed to the writer,
+    which stores it (rounded to the file's precision) for the first ``keep_samples`` samples.
+    The state lives in ``channels/<name>/running/`` and is rewritten, together with the
+    ``done`` marks of the samples it includes, every :data:`CHECKPOINT_SECONDS` and when the
+    run stops for any reason; a resumed run restores it, so its statistics equal those of an
+    uninterrupted run.
+    """
+
+    def __init__(self, writer: ResultWriter, names: Sequence[str], probabilities: np.ndarray,
+                 n_steps: int, hist_steps: np.ndarray | None, n_bins: int):
+        from pdem.streaming import AlignedHistogram, WeightedMoments
+
+        self.writer = writer
+        self.names = list(names)
+        self.probabilities = probabilities
+        self.hist_steps = hist_steps
+        self.moments, self.maxima, self.hist = {}, {}, {}
+        self.pending: list[int] = []
+        self.last = time.perf_counter()
+        n_done = int(writer.done_mask.sum())
+        for name in self.names:
+            base = f"channels/{name}/running"
+            if n_done == 0:
+                self.moments[name] = WeightedMoments(n_steps)
+                self.maxima[name] = np.full(writer.n_samples, np.nan)
+                if hist_steps is not None:
+                    self.hist[name] = AlignedHistogram(hist_steps.size, n_bins)
+                continue
+            if not writer.has(f"{base}/mean") or int(writer.attr("count", -1, f"{base}/mean")) \
+                    != n_done or (hist_steps is not None and not writer.has(f"{base}/hist")):
+                raise ResultFileError(f"cannot resume {writer.path}: its running statistics of "
+                                      f"{name} do not match its {n_done} finished samples "
+                                      "(written by an older version or damaged); use "
+                                      "--overwrite or another --out")
+            self.moments[name] = WeightedMoments.from_state({
+                "mean": writer.read(f"{base}/mean"), "m2": writer.read(f"{base}/m2"),
+                "weight": writer.attr("weight", 0.0, f"{base}/mean"), "count": n_done})
+            self.maxima[name] = writer.read(f"{base}/maxima")
+            if hist_steps is not None:
+                state = {key: writer.attr(key, None, f"{base}/hist")
+                         for key in ("count", "k", "j0", "lo", "hi")}
+                state["counts"] = writer.read(f"{base}/hist")
+                if state["counts"].shape != (hist_steps.size, n_bins):
+                    raise ResultFileError(
+                        f"cannot resume {writer.path}: its histogram of {name} has "
+                        f"{state['counts'].shape} instants x bins, these settings "
+                        f"{(hist_steps.size, n_bins)} (the --pdf-every and --grid of the "
+                        "first run)")
+                self.hist[name] = AlignedHistogram.from_state(state)
+
+    def __call__(self, index: int, outputs: Mapping[str, np.ndarray]) -> None:
+        self.writer.write_sample(index, outputs, mark_done=False)
+        p = float(self.probabilities[index])
+        for name in self.names:
+            x = np.asarray(outputs[name], dtype=float)
+            self.moments[name].add(x, p)
+            self.maxima[name][index] = indices.peak_over_passage(name, x[None, :])[0]
+            if self.hist_steps is not None:
+                self.hist[name].add(x[self.hist_steps])
+        self.pending.append(int(index))
+        if time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
+            self.checkpoint()
+
+    def checkpoint(self) -> None:
+        """Write the running state and mark the samples it includes done."""
+        w = self.writer
+        for name in self.names:
+            base = f"channels/{name}/running"
+            m = self.moments[name]
+            w.store(f"{base}/mean", m.mean, weight=m.weight, count=m.count)
+            w.store(f"{base}/m2", m.m2)
+            w.store(f"{base}/maxima", self.maxima[name])
+            if self.hist_steps is not None:
+                state = self.hist[name].state()
+                w.store(f"{base}/hist", state.pop("counts"), **state)
+        w.mark_done(self.pending)
+        self.pending = []
+        self.last = time.perf_counter()
+
+    def statistics(self, name: str, times: np.ndarray, front: np.ndarray) -> dict:
+        """Mean, std, maxima and (MCS) the histogram of one channel from the running state."""
+        m = self.moments[name]
+        out = {"moments": (m.mean.copy(), m.std()), "maxima": self.maxima[name].copy()}
+        if self.hist_steps is not None:
+            h = self.hist[name]
+            out["hist"] = {"hist": h.density(), "hist_edges": h.edges(),
+                           "hist_time": times[self.hist_steps],
+                           "hist_front_position": front[self.hist_steps]}
+        return out
+
+
 def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarray,
          meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
-         settings: StochasticSettings | None, overwrite: bool, progress: bool
-         ) -> StochasticOutcome:
+         settings: StochasticSettings | None, overwrite: bool, progress: bool,
+         pool=None) -> StochasticOutcome:
     """Check everything that can be checked, then run under the output's lock."""
     from .engines import fmu_record
     from .filelock import check_output_folder, output_lock
@@ -417,7 +542,7 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     with output_lock(path, "--out"):
         return _run_locked(study, method, points, probabilities, meta, engine=engine,
                            workers=workers, scheduler=scheduler, out=out, figures=figures,
-                           settings=settings, overwrite=overwrite, progress=progress)
+                           settings=settings, overwrite=overwrite, progress=progress, pool=pool)
 
 
 def check_figure_folder(folder, setting: str) -> Path:
@@ -433,8 +558,10 @@ def check_figure_folder(folder, setting: str) -> Path:
 
 def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np.ndarray,
                 meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
-                settings: StochasticSettings | None, overwrite: bool, progress: bool
-                ) -> StochasticOutcome:
+                settings: StochasticSettings | None, overwrite: bool, progress: bool,
+                pool=None) -> StochasticOutcome:
+    from pdem.study import WorkerPool
+
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     path = Path(out)
@@ -442,36 +569,54 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     attrs = dict(meta)
     if engine == "cosim":  # which vehicle FMUs run; a bad [train.fmus] stops here (exit 2)
         attrs["vehicle_fmu"] = _vehicle_fmu_label(study, settings.fmu_dir)
+    keep = settings.keep_samples
+    if keep is None:
+        keep = n if method == "pdem" else min(n, 5000)
+    if method == "pdem" and keep != n:
+        raise StudyError("--keep-samples", f"a PDEM study keeps every history (its GPDEE needs "
+                                           f"them): {n}, got {keep}")
+    keep = min(int(keep), n)
+    meta = {**meta, "keep_samples": keep}
+    attrs["keep_samples"] = keep
     if path.exists() and not overwrite:
         _check_existing(path, study, meta, points)
     grid = time_grid(study)
     catalogue = _catalogue(study)
+    own_pool = pool is None and scheduler is None and int(workers) > 1
+    if own_pool:  # start the workers now: they import while this process opens the file
+        pool = WorkerPool(int(workers), preload=(__name__,))
     writer = ResultWriter(path, study_toml=study.stored_toml_text, engine=engine,
                           coupling=study.coupling.name if engine == "cosim" else "monolithic",
                           time=grid.times, front_position=grid.front_positions,
                           channels={c: (catalogue[c].unit, catalogue[c].description)
                                     for c in names},
-                          n_samples=n, attrs=attrs, resume=not overwrite)
+                          n_samples=n, attrs=attrs, resume=not overwrite,
+                          precision=study.output.precision, keep_samples=keep)
     outcome = StochasticOutcome(path=path, n_samples=n)
     try:
         writer.write_points(points, probabilities)
         pending = writer.pending()
         logger.info("%s: %d of %d samples to compute (%s engine)", method, len(pending), n,
                     engine)
+        n_workers = 1 if scheduler is not None else (pool.workers if pool else int(workers))
         if settings.batch_size is not None:
             batch = int(settings.batch_size)
         elif engine == "monolithic":
-            n_workers = 1 if scheduler is not None else int(workers)
             batch = max(1, min(50, math.ceil(len(pending) / n_workers))) if pending else 1
         else:
             batch = 1
         config = DriverConfig(workers=int(workers), scheduler=scheduler, batch_size=batch,
-                              progress=progress, description=f"{method} ({engine})")
+                              progress=progress, description=f"{method} ({engine})", pool=pool)
         factory = TrainBridgeFactory(study, engine, tuple(names), settings.fmu_dir)
+        hist_steps = _pdf_steps(grid.times.size, settings.pdf_every) if method == "mcs" \
+            else None
+        sink = _RunningStatistics(writer, names, probabilities, grid.times.size, hist_steps,
+                                  settings.n_grid)
         t0 = time.perf_counter()
         try:
-            report = run_samples(factory, points, pending, writer.write_sample, config, total=n)
+            report = run_samples(factory, points, pending, sink, config, total=n)
         finally:
+            sink.checkpoint()
             elapsed = time.perf_counter() - t0
             writer.set_attrs(samples_wall_time=float(
                 writer.attr("samples_wall_time", 0.0)) + elapsed)
@@ -482,14 +627,16 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
             raise SampleFailureError(report.failures)
         t1 = time.perf_counter()
         computed = _write_statistics(writer, method, names, grid.times, grid.front_positions,
-                                     probabilities, settings,
-                                     workers=int(workers) if scheduler is None else 1,
+                                     probabilities, settings, running=sink,
+                                     pool=pool if scheduler is None else None,
                                      limits={n: channel_limits(n, study) for n in names})
         outcome.statistics_wall_time = time.perf_counter() - t1
         if computed:
             writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
     finally:
         writer.close()
+        if own_pool:
+            pool.close()
     if figures is not None:
         from .figures import plot_stochastic
 
@@ -497,19 +644,28 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     return outcome
 
 
-def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
+def _channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
                         front: np.ndarray, probabilities: np.ndarray, method: str,
                         settings: StochasticSettings,
-                        limits: Sequence[tuple[str, float]] | None = None) -> tuple[dict, dict]:
+                        limits: Sequence[tuple[str, float]] | None = None,
+                        moments: tuple | None = None,
+                        maxima: np.ndarray | None = None) -> tuple[dict, dict]:
     """Moments, GPDEE density (PDEM) and extreme value of one channel.
 
     Parameters
     ----------
-    values : ndarray, shape (n_samples, n_steps)
+    values : ndarray, shape (n_samples, n_steps), or None
+        The stored histories (any float type; the GPDEE runs in float64); only needed for the
+        density, or when ``moments`` or ``maxima`` are not given.
     times, front : ndarray, shape (n_steps,)
     probabilities : ndarray, shape (n_samples,)
     limits : sequence of (str, float), optional
         Default :func:`channel_limits` of ``name``.
+    moments : (ndarray, ndarray), each shape (n_steps,), optional
+        The weighted mean and std, accumulated in float64 as the samples arrived (default:
+        computed from ``values``).
+    maxima : ndarray, shape (n_samples,), optional
+        ``max_t |X_q|`` of every sample (default: from ``values``).
 
     Returns
     -------
@@ -519,10 +675,10 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
         Attributes of ``extreme`` and the GPDEE figures.
     """
     h = float(times[1] - times[0])
-    keep = np.arange(0, times.size, settings.pdf_every)
-    if keep[-1] != times.size - 1:
-        keep = np.append(keep, times.size - 1)
-    mean, std = weighted_moments(values, probabilities)
+    keep = _pdf_steps(times.size, settings.pdf_every)
+    if values is not None:
+        values = np.asarray(values, dtype=float)
+    mean, std = weighted_moments(values, probabilities) if moments is None else moments
     stats = {"mean": mean, "std": std}
     attrs: dict = {}
     if settings.densities is None:
@@ -545,7 +701,8 @@ def _channel_statistics(name: str, values: np.ndarray, times: np.ndarray,
         stats.update(pdf=pdf, pdf_grid=grid, pdf_time=times[keep],
                      pdf_front_position=front[keep], pdf_absorbed=dens.absorbed[keep],
                      pdf_mean=dens.mean + offset, pdf_std=dens.std)
-    maxima = indices.peak_over_passage(name, values)
+    if maxima is None:
+        maxima = indices.peak_over_passage(name, values)
     limits = channel_limits(name) if limits is None else limits
     lim = np.array([v for _, v in limits], dtype=float)
     ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
@@ -610,15 +767,18 @@ def statistics_key(method: str, settings: StochasticSettings) -> str:
 
 def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
                       times: np.ndarray, front: np.ndarray, probabilities: np.ndarray,
-                      settings: StochasticSettings, workers: int = 1,
+                      settings: StochasticSettings, running: "_RunningStatistics",
+                      pool=None,
                       limits: Mapping[str, Sequence[tuple[str, float]]] | None = None) -> int:
-    """Statistics of the channels not yet final, one per worker process when ``workers > 1``.
+    """Statistics of the channels not yet final; the GPDEE of one channel per worker of
+    ``pool`` if given.
 
-    Each channel's statistics are swapped in at once and marked final
-    (:meth:`ResultWriter.swap_statistics`); channels already final for these settings are
-    skipped, so a rerun after an interruption computes only the others. ``limits``: channel
-    name → its limits (default :func:`channel_limits` of the name). Returns the number of
-    channels computed.
+    The moments, maxima and MCS histogram come from the running (float64) statistics; the
+    stored histories are read only for the GPDEE, one channel at a time. Each channel's
+    statistics are swapped in at once and marked final (:meth:`ResultWriter.swap_statistics`);
+    channels already final for these settings are skipped, so a rerun after an interruption
+    computes only the others. ``limits``: channel name → its limits (default
+    :func:`channel_limits` of the name). Returns the number of channels computed.
     """
     limits = {n: (channel_limits(n) if limits is None or n not in limits else tuple(limits[n]))
               for n in names}
@@ -643,36 +803,33 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
             node_attrs["pdf"] = {"gpdee_seconds": attrs["gpdee_seconds"]}
         writer.swap_statistics(name, stats, node_attrs, key)
 
-    _statistics_of(writer, names, store, (times, front, probabilities, method, settings),
-                   workers, limits)
+    def job(name: str) -> tuple:
+        wants_density = method == "pdem" and (settings.densities is None or any(
+            fnmatchcase(name, pattern) for pattern in settings.densities))
+        values = writer.read(f"channels/{name}/samples") if wants_density else None
+        run = running.statistics(name, times, front)
+        return (name, values, times, front, probabilities, method, settings, limits[name],
+                run["moments"], run["maxima"]), run.get("hist", {})
+
+    if pool is None or method != "pdem" or len(names) < 2:
+        for name in names:
+            args, extra = job(name)
+            stats, attrs = _channel_statistics(*args)
+            store(name, {**stats, **extra}, attrs)
+    else:
+        import concurrent.futures as cf
+
+        futures = {}
+        for name in names:
+            args, extra = job(name)
+            futures[pool.submit(_channel_statistics, *args)] = (name, extra)
+        for fut in cf.as_completed(futures):
+            name, extra = futures[fut]
+            stats, attrs = fut.result()
+            store(name, {**stats, **extra}, attrs)
     writer.set_attrs(statistics_complete=True)
     writer.flush()
     return len(names)
-
-
-def _statistics_of(writer: ResultWriter, names: Sequence[str], store, args: tuple,
-                   workers: int, limits: Mapping[str, Sequence[tuple[str, float]]]) -> None:
-    """Compute the statistics of ``names`` and hand each to ``store`` as it is ready."""
-    n_proc = min(int(workers), len(names))
-    if n_proc <= 1:
-        for name in names:
-            store(name, *_channel_statistics(name, writer.read(f"channels/{name}/samples"),
-                                             *args, limits[name]))
-        return
-    import concurrent.futures as cf
-    import multiprocessing
-
-    from pdem.study import sigint_deferred, worker_guard
-
-    with cf.ProcessPoolExecutor(n_proc, mp_context=multiprocessing.get_context("spawn"),
-                                initializer=worker_guard, initargs=(os.getpid(),)) as ex:
-        with sigint_deferred():
-            futures = {ex.submit(_channel_statistics, name,
-                                 writer.read(f"channels/{name}/samples"), *args,
-                                 limits[name]): name
-                       for name in names}
-        for fut in cf.as_completed(futures):
-            store(futures[fut], *fut.result())
 
 
 def _pdem_points(model, n_points, point_set_name, seed):
@@ -707,7 +864,7 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
              seed: int | None = None, engine: str | None = None, workers: int = 1,
              scheduler: Any = None, figures: str | Path | None = None,
              settings: StochasticSettings | None = None, overwrite: bool = False,
-             progress: bool = True) -> StochasticOutcome:
+             progress: bool = True, pool=None) -> StochasticOutcome:
     """The PDEM analysis: representative points → engine runs → GPDEE per channel.
 
     Parameters
@@ -739,6 +896,9 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
         Replace an existing file instead of resuming it.
     progress : bool
         Progress bar.
+    pool : pdem.study.WorkerPool, optional
+        Live local workers to run on (a sweep passes one for all its studies); default: with
+        ``workers > 1`` a pool is started for this call, for the samples and the GPDEE.
 
     Returns
     -------
@@ -767,19 +927,23 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
             "point_seed": -1 if seed is None else int(seed)}
     return _run(study, "pdem", points, prob, meta, engine=engine, workers=workers,
                 scheduler=scheduler, out=out, figures=figures, settings=settings,
-                overwrite=overwrite, progress=progress)
+                overwrite=overwrite, progress=progress, pool=pool)
 
 
 def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int = 0,
             engine: str | None = None, workers: int = 1, scheduler: Any = None,
             figures: str | Path | None = None, settings: StochasticSettings | None = None,
-            overwrite: bool = False, progress: bool = True) -> StochasticOutcome:
+            overwrite: bool = False, progress: bool = True, pool=None) -> StochasticOutcome:
     """Monte Carlo with the same model: independent uniform points, probabilities ``1/n``.
 
     Parameters are those of :func:`run_pdem`, with ``n_samples`` samples drawn from
     :func:`pdem.points.mc_points` with ``seed`` (block-seeded: the same seed and ``n`` give the
-    same points on any number of workers). No density is computed; moments and extreme values
-    are.
+    same points on any number of workers). No GPDEE: the moments, the extreme values and a
+    histogram of every channel at the density instants (``channels/<name>/hist`` ``(n_times,
+    n_bins)`` [1/unit], ``hist_edges`` ``(n_bins + 1,)``, ``hist_time``,
+    ``hist_front_position``: :class:`pdem.streaming.AlignedHistogram`) are accumulated over
+    every sample; the histories of the first ``settings.keep_samples`` (default
+    ``min(n_samples, 5000)``) are stored.
 
     Returns
     -------
@@ -798,7 +962,7 @@ def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int =
             "point_seed": int(seed)}
     return _run(study, "mcs", points, prob, meta, engine=engine, workers=workers,
                 scheduler=scheduler, out=out, figures=figures, settings=settings,
-                overwrite=overwrite, progress=progress)
+                overwrite=overwrite, progress=progress, pool=pool)
 
 
 # --------------------------------------------------------------------------------------------

@@ -10,14 +10,19 @@ and reused for every sample that worker computes):
 * optionally ``model.close()`` — release resources when the worker is done with it.
 
 :func:`run_samples` evaluates the model at the pending sample indices and hands every finished
-sample to a **sink** ``sink(index, outputs)`` in the calling process, as it arrives (so a sink that
-writes to a file makes the run resumable: what is written stays written). Three executors, chosen
+sample to a **sink** ``sink(index, outputs)`` in the calling process, in the order of the pending
+indices (so a sink that writes to a file makes the run resumable: what is written stays written;
+and a sink that accumulates statistics gets the same sequence, so the same rounding, from every
+executor). Three executors, chosen
 by :class:`DriverConfig`:
 
 * in-process (``workers=1``, no scheduler);
-* a local process pool (``workers=N``): :class:`concurrent.futures.ProcessPoolExecutor` with a
-  ``spawn`` (default) or ``forkserver`` context and an initializer that builds the model once per
-  worker process (``fork`` is refused: FMU libraries and threads do not survive it reliably);
+* a local process pool (``workers=N``, or a live :class:`WorkerPool` in :attr:`DriverConfig.pool`):
+  :class:`concurrent.futures.ProcessPoolExecutor` with a ``spawn`` (default) or ``forkserver``
+  context (``fork`` is refused: FMU libraries and threads do not survive it reliably). Each
+  worker process builds a model on its first task of a factory and keeps it, keyed by a hash of
+  the pickled factory, for every later task of that factory; one :class:`WorkerPool` can so
+  serve many calls (a sweep of studies starts its workers once);
 * a dask.distributed cluster (``scheduler="tcp://host:8786"`` or a ``distributed.Client``): the
   model is built once per worker thread on first use and cached there, keyed by a hash of the
   pickled factory.
@@ -51,6 +56,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import hashlib
+import importlib
 import logging
 import multiprocessing
 import multiprocessing.util
@@ -62,9 +68,10 @@ import tempfile
 import threading
 import time
 import traceback
-from pathlib import Path
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,6 +84,7 @@ __all__ = [
     "SampleFailure",
     "SampleFailureError",
     "DriverReport",
+    "WorkerPool",
     "run_samples",
     "weighted_moments",
     "worker_guard",
@@ -112,6 +120,8 @@ class DriverConfig:
         Show a tqdm bar (samples done, rate, time left).
     description : str
         Label of the progress bar.
+    pool : WorkerPool, optional
+        Live local workers to run on (their number replaces ``workers``); the caller closes it.
     """
 
     workers: int = 1
@@ -122,6 +132,7 @@ class DriverConfig:
     max_in_flight: int | None = None
     progress: bool = True
     description: str = "samples"
+    pool: Any = None
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, (int, np.integer)) \
@@ -292,9 +303,12 @@ def _evaluate_task(holder: _ModelHolder, indices: Sequence[int], points: NDArray
     return [_evaluate_one(holder, int(i), points[j], retries) for j, i in enumerate(indices)]
 
 
-# --- local process pool: one model per worker process, built by the initializer -------------
+# --- local process pool: one model per worker process and factory, kept between tasks ------
 
-_WORKER_HOLDER: _ModelHolder | None = None
+#: Models a worker keeps (most recent factories): a sweep moves from study to study, and an
+#: engine holds FMU instances, so older ones are closed.
+_WORKER_MODELS_KEPT = 2
+_WORKER_MODELS: "OrderedDict[str, _ModelHolder]" = OrderedDict()
 _WORKER_TMP: str | None = None
 #: Seconds between two checks of a worker that its parent is alive.
 WATCHDOG_PERIOD = 0.5
@@ -306,9 +320,9 @@ def _remove_worker_tmp() -> None:
 
 
 def _worker_exit() -> None:
-    """Normal end of a worker: close its model, remove its temporary folder."""
-    if _WORKER_HOLDER is not None:
-        _WORKER_HOLDER.discard()
+    """Normal end of a worker: close its models, remove its temporary folder."""
+    while _WORKER_MODELS:
+        _WORKER_MODELS.popitem()[1].discard()
     _remove_worker_tmp()
 
 
@@ -389,16 +403,98 @@ def worker_guard(parent_pid: int) -> None:
     threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
 
-def _pool_init(factory: Callable[[], Any], parent_pid: int | None = None) -> None:
-    global _WORKER_HOLDER
+def _pool_init(modules: Sequence[str], parent_pid: int | None = None) -> None:
+    """Start of a worker: :func:`worker_guard` (with the parent's pid), then import the named
+    modules once (while the parent prepares work)."""
     if parent_pid is not None:
         worker_guard(parent_pid)
-    _WORKER_HOLDER = _ModelHolder(factory)
-    _WORKER_HOLDER.get()
+    for name in modules:
+        importlib.import_module(name)
 
 
-def _pool_task(indices, points, retries, batched):
-    return _evaluate_task(_WORKER_HOLDER, indices, points, retries, batched)
+def _pool_task(token: str, blob: bytes, indices, points, retries, batched):
+    holder = _WORKER_MODELS.get(token)
+    if holder is None:
+        holder = _WORKER_MODELS[token] = _ModelHolder(pickle.loads(blob))
+        while len(_WORKER_MODELS) > _WORKER_MODELS_KEPT:
+            _WORKER_MODELS.popitem(last=False)[1].discard()
+    _WORKER_MODELS.move_to_end(token)
+    return _evaluate_task(holder, indices, points, retries, batched)
+
+
+class WorkerPool:
+    """Local worker processes started once and shared by every :func:`run_samples` call.
+
+    Parameters
+    ----------
+    workers : int
+        Number of processes (all started at once, in the background).
+    mp_context : {"spawn", "forkserver"}
+    preload : sequence of str
+        Modules every worker imports as it starts (e.g. the model's), so that its first task
+        does not pay for them.
+
+    Examples
+    --------
+    >>> with WorkerPool(2, preload=("mymodel",)) as pool:
+    ...     for factory in factories:
+    ...         run_samples(factory, points, range(n), sink, DriverConfig(pool=pool))
+    """
+
+    def __init__(self, workers: int, mp_context: str = "spawn",
+                 preload: Sequence[str] = ()):
+        if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        if mp_context not in ("spawn", "forkserver"):
+            raise ValueError(f"mp_context must be 'spawn' or 'forkserver', got {mp_context!r}")
+        self.workers = int(workers)
+        self._context = multiprocessing.get_context(mp_context)
+        self._preload = tuple(preload)
+        self.executor = self._start()
+
+    def _start(self) -> cf.ProcessPoolExecutor:
+        """A new executor whose workers run :func:`worker_guard` for this process, all started
+        now (the executor would otherwise spawn one per submitted task), with SIGINT held back
+        while they start."""
+        executor = cf.ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=self._context, initializer=_pool_init,
+            initargs=(self._preload, os.getpid()))
+        with sigint_deferred():
+            for _ in range(self.workers):
+                executor.submit(int, 0)
+        return executor
+
+    def stop(self) -> None:
+        """Stop the workers now: cancel what is queued and terminate them (SIGTERM)."""
+        processes = list((getattr(self.executor, "_processes", None) or {}).values())
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in processes:
+            proc.join(5)
+
+    def restart(self) -> None:
+        """Replace a broken pool (a worker died) by a new one of the same size."""
+        self.stop()
+        self.executor = self._start()
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
+        """Run ``fn(*args)`` in a worker process."""
+        return self.executor.submit(fn, *args)
+
+    def close(self, cancel: bool = False) -> None:
+        """Stop the workers (``cancel``: drop queued work and terminate them now)."""
+        if cancel:
+            self.stop()
+        else:
+            self.executor.shutdown(wait=True)
+
+    def __enter__(self) -> "WorkerPool":
+        return self
+
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(cancel=exc_type is not None)
 
 
 # --- dask: one model per worker thread, cached by the factory's hash ------------------------
@@ -443,6 +539,48 @@ class _Progress:
             self.bar.close()
 
 
+class _InOrder:
+    """Hands results to the sink in the order of the pending indices, whatever order they
+    finish in (a pool or a cluster completes them out of order), so that a sink that
+    accumulates (running moments) sees the same sequence, hence the same rounding, on every
+    executor. A result waits until every index before it has arrived or failed; the
+    executors stop submitting while ``backlog`` (results waiting) is large."""
+
+    def __init__(self, order: Sequence[int], sink: Sink):
+        self.sink = sink
+        self.order = list(order)
+        self.next = 0
+        self.waiting: dict[int, Any] = {}
+
+    @property
+    def backlog(self) -> int:
+        return len(self.waiting)
+
+    def __call__(self, index: int, outputs: Any) -> None:
+        self.waiting[index] = outputs
+        self._drain()
+
+    def skip(self, index: int) -> None:
+        """A failed index: the ones after it need not wait for it."""
+        self.waiting[index] = None
+        self._drain()
+
+    def _drain(self) -> None:
+        while self.next < len(self.order) and self.order[self.next] in self.waiting:
+            index = self.order[self.next]
+            outputs = self.waiting.pop(index)
+            self.next += 1
+            if outputs is not None:
+                self.sink(index, outputs)
+
+    def flush(self) -> None:
+        """Hand over whatever waits (the run stopped early), in index order."""
+        for index in sorted(self.waiting):
+            outputs = self.waiting.pop(index)
+            if outputs is not None:
+                self.sink(index, outputs)
+
+
 def _deliver(results: list[tuple], sink: Sink, report: DriverReport, bar: _Progress) -> None:
     for item in results:
         if item[0] == "ok":
@@ -451,7 +589,17 @@ def _deliver(results: list[tuple], sink: Sink, report: DriverReport, bar: _Progr
         else:
             _, index, error, attempts, details = item
             report.failures.append(SampleFailure(index, error, attempts, details))
+            skip = getattr(sink, "skip", None)
+            if skip is not None:
+                skip(index)
         bar.update(1)
+
+
+def _may_submit(running: Mapping, window: int, sink: Sink, cfg: "DriverConfig") -> bool:
+    """Below the in-flight window, and fewer than a window of results waiting for an earlier
+    one (so the results held in memory stay within two windows, however slow one task is)."""
+    backlog = getattr(sink, "backlog", 0)
+    return len(running) < window and (not running or backlog < window * cfg.batch_size)
 
 
 def run_samples(
@@ -475,7 +623,9 @@ def run_samples(
         The pending samples (e.g. those not yet in a result file), each in ``[0, n_samples)``.
     sink : callable
         ``sink(index, outputs)`` with ``outputs`` a dict name → ndarray (n_steps,); called in
-        this process, once per finished sample, in completion order.
+        this process, once per finished sample, in the order of ``indices`` (a sample that
+        finishes early waits for the ones before it, so every executor feeds the sink the
+        same sequence; failed samples are skipped).
     config : DriverConfig, optional
         Executor, batching, retries, progress.
     total : int, optional
@@ -513,15 +663,21 @@ def run_samples(
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGINT, _on_sigint)
+    in_order = _InOrder(todo, sink)
+    sink = in_order
     try:
         if not todo:
             pass
         elif cfg.scheduler is not None:
             report.executor = "dask"
             _run_dask(factory, pts, tasks, sink, cfg, batched, report, bar)
+        elif cfg.pool is not None:
+            report.executor = "pool"
+            _run_pool(cfg.pool, factory, pts, tasks, sink, cfg, batched, report, bar)
         elif cfg.workers > 1:
             report.executor = "pool"
-            _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar)
+            with WorkerPool(cfg.workers, cfg.mp_context) as pool:
+                _run_pool(pool, factory, pts, tasks, sink, cfg, batched, report, bar)
         else:
             holder = _ModelHolder(factory)
             try:
@@ -531,6 +687,7 @@ def run_samples(
             finally:
                 holder.discard()
     finally:
+        in_order.flush()
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
         bar.close()
@@ -541,45 +698,29 @@ def run_samples(
     return report
 
 
-def _stop_pool(executor: cf.ProcessPoolExecutor) -> None:
-    """Stop a pool now: cancel what is queued and terminate the workers (SIGTERM)."""
-    processes = list((getattr(executor, "_processes", None) or {}).values())
-    executor.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in processes:
-        proc.join(5)
-
-
-def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
-    """The local pool. A worker that dies (SIGKILL, a crash in native code) breaks the pool: a
-    new pool takes over and the samples that were in flight are run again, each alone, so that
+def _run_pool(pool: WorkerPool, factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
+    """The local pool. A worker that dies (SIGKILL, a crash in native code) breaks the pool: the
+    pool is restarted and the samples that were in flight are run again, each alone, so that
     the one that kills its worker is known; a sample that kills ``retries + 1`` workers while
     running alone is reported failed by its index."""
-    ctx = multiprocessing.get_context(cfg.mp_context)
-    window = cfg.max_in_flight or max(2, 2 * cfg.workers)
-
-    def new_pool() -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx,
-                                      initializer=_pool_init, initargs=(factory, os.getpid()))
-
-    executor = new_pool()
+    window = cfg.max_in_flight or max(2, 2 * pool.workers)
+    blob = pickle.dumps(factory)
+    token = hashlib.sha256(blob).hexdigest()
     queue = list(reversed(tasks))
     isolate: list[int] = []  # samples in flight when a worker died, to be run one at a time
     running: dict[cf.Future, list[int]] = {}
     deaths: dict[int, int] = {}
     try:
         while queue or running or isolate:
-            with sigint_deferred():  # submit() starts the worker processes
+            with sigint_deferred():  # submit() may start worker processes
                 if isolate and not running:
                     task = [isolate.pop()]
-                    running[executor.submit(_pool_task, task, pts[task], cfg.retries,
-                                            batched)] = task
-                while queue and not isolate and len(running) < window:
+                    running[pool.submit(_pool_task, token, blob, task, pts[task], cfg.retries,
+                                        batched)] = task
+                while queue and not isolate and _may_submit(running, window, sink, cfg):
                     task = queue.pop()
-                    running[executor.submit(_pool_task, task, pts[task], cfg.retries,
-                                            batched)] = task
+                    running[pool.submit(_pool_task, token, blob, task, pts[task], cfg.retries,
+                                        batched)] = task
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             broken = False
             for fut in done:
@@ -599,7 +740,7 @@ def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
             lost = sorted(i for task in running.values() for i in task)
             alone = len(lost) == 1
             running.clear()
-            _stop_pool(executor)
+            pool.restart()
             logger.warning("a worker process died; samples %s were in flight", lost)
             for i in lost:
                 if alone:
@@ -611,11 +752,9 @@ def _run_pool(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
                     isolate.append(i)
             multiprocessing.active_children()  # reap the dead, so their folders go
             _sweep_stale_worker_dirs(tempfile.gettempdir())
-            executor = new_pool()
     except BaseException:
-        _stop_pool(executor)
+        pool.stop()
         raise
-    executor.shutdown(wait=True)
 
 
 def _run_dask(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
@@ -631,7 +770,7 @@ def _run_dask(factory, pts, tasks, sink, cfg, batched, report, bar) -> None:
     [remote_factory] = client.scatter([factory], broadcast=True)
     try:
         while queue or running:
-            while queue and len(running) < window:
+            while queue and _may_submit(running, window, sink, cfg):
                 task = queue.pop()
                 fut = client.submit(_dask_task, token, remote_factory, task, pts[task],
                                     cfg.retries, batched, pure=False)
