@@ -287,7 +287,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="result file (an earlier PEM result there is replaced)")
     p.add_argument("--overwrite", action="store_true",
                    help="also replace a PDEM/MCS study or a foreign file at --out")
-    p.set_defaults(func=_cmd_pem, fmu_dir=None)
+    p.set_defaults(func=_cmd_pem, fmu_dir=None, precision=None)
 
     p = sub.add_parser(
         "compare", help="deviations of mean and std curves of a result from a reference",

@@ -118,8 +118,9 @@ def test_random_function_pdem_equals_pem_to_round_off(files, tmp_path, capsys):
     pem = tmp_path / "pem12.h5"
     pdem = tmp_path / "rf.h5"
     assert main(["-q", "pem", "--config", str(files / "rf.toml"), "--out", str(pem)]) == 0
+    # float64 histories: the moments below are taken from the stored samples, to round-off
     assert main(["-q", "pdem", "--config", str(files / "rf.toml"), "--engine", "monolithic",
-                 "--workers", "1", "--out", str(pdem)]) == 0
+                 "--workers", "1", "--precision", "64", "--out", str(pdem)]) == 0
     with h5py.File(pem, "r") as fp, h5py.File(pdem, "r") as fr:
         assert fr.attrs["point_set"] == "theta" and fr["points"].shape == (25, 24)
         prob = fr["probabilities"][()]
