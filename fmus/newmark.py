@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 
 @dataclass(frozen=True)
@@ -116,8 +115,9 @@ class Newmark:
 
     Notes
     -----
-    The effective matrix is factorised once. For small systems (the 15-DOF car) its inverse is
-    stored instead, which makes a step two small matrix products and no LAPACK call.
+    A step is the precomputed linear recurrence (two matrix products, no LAPACK call). Building
+    it solves with the effective matrix: for small systems (the 15-DOF car) through its stored
+    inverse, for larger ones with NumPy's LU solve (``gesv``) at each :meth:`solve_displacement`.
     """
 
     _DENSE_INVERSE_MAX = 64
@@ -135,12 +135,8 @@ class Newmark:
         self.coefficients = NewmarkCoefficients(h, beta, gamma)
         c = self.coefficients
         k_eff = c.effective_matrix(self.M, self.C, self.K)
-        if n <= self._DENSE_INVERSE_MAX:
-            self._k_eff_inv = np.linalg.inv(k_eff)
-            self._lu = None
-        else:
-            self._k_eff_inv = None
-            self._lu = scipy.linalg.lu_factor(k_eff)
+        self._k_eff = k_eff
+        self._k_eff_inv = np.linalg.inv(k_eff) if n <= self._DENSE_INVERSE_MAX else None
         # A step with constant matrices is a linear recurrence on the stacked state s = [u; v; a]:
         # s_{n+1} = T s_n + P F_{n+1}. Precomputing T and P makes a step two matrix products.
         self.n = n
@@ -185,7 +181,7 @@ class Newmark:
         """``u`` with ``(K + a0 M + a1 C) u = rhs``."""
         if self._k_eff_inv is not None:
             return self._k_eff_inv @ rhs
-        return scipy.linalg.lu_solve(self._lu, rhs)
+        return np.linalg.solve(self._k_eff, rhs)
 
     def step(self, F_next, u, v, a):
         """Advance the state ``u, v, a`` in place by one step under the load ``F_next`` at the step end.

@@ -1,8 +1,8 @@
 """The bridge: simply supported spans of 3D beams carrying moving contacts.
 
-Pure NumPy/SciPy (no FMI). Every span is its own beam (:mod:`.beam`), solved either in modal
-coordinates (the lowest ``n_modes`` non-axial modes of a span) or in full finite-element
-coordinates (``n_modes = 0``, the reference). The generalized coordinates of the bridge are the
+Pure NumPy (no FMI; no SciPy, so that the FMU runs in a host whose Python lacks it). Every span
+is its own beam (:mod:`.beam`), solved either in modal coordinates (the lowest ``n_modes``
+non-axial modes of a span) or in full finite-element coordinates (``n_modes = 0``, the reference). The generalized coordinates of the bridge are the
 concatenation of the spans' coordinates, ``n_dof = n_spans · n_per_span``.
 
 Equation of motion, at the step end ``t_{n+1}`` (paper Eq. 12a for the mass):
@@ -29,9 +29,8 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
-from scipy.linalg.lapack import dposv
 
+from ..linalg import block_diag, eigh_generalized
 from ..newmark import NewmarkCoefficients
 from .beam import MODE_KINDS, Section, SpanModel, assemble_span
 
@@ -215,6 +214,17 @@ class MonitorRows(NamedTuple):
     roll: np.ndarray
 
 
+def _solve(matrix, rhs, what):
+    """``matrix⁻¹ rhs`` for the symmetric positive definite effective matrix of ``what``.
+
+    NumPy's LU solve (LAPACK ``gesv``); a singular matrix raises ``LinAlgError`` naming ``what``.
+    """
+    try:
+        return np.linalg.solve(matrix, rhs)
+    except np.linalg.LinAlgError as exc:
+        raise np.linalg.LinAlgError(f"effective matrix of {what} is singular") from exc
+
+
 class BridgeKernel:
     """Multi-span bridge with moving contacts, stepped with Newmark average acceleration.
 
@@ -248,7 +258,7 @@ class BridgeKernel:
         self.n_spans = params.n_spans
         self.span: SpanModel = assemble_span(params.section(), params.span_length, params.n_elements)
 
-        omega2, vectors = scipy.linalg.eigh(self.span.K, self.span.M)
+        omega2, vectors = eigh_generalized(self.span.K, self.span.M)
         omega2 = np.clip(omega2, 0.0, None)
         shares = self.span.kind_fractions(vectors)
         kinds = tuple(tuple(MODE_KINDS)[i] for i in np.argmax(shares, axis=0))
@@ -371,7 +381,7 @@ class BridgeKernel:
             Block diagonal, one block per span (no contact masses).
         """
         blocks = [self.M_span, self.C_span, self.K_span]
-        return tuple(scipy.linalg.block_diag(*([b] * self.n_spans)) for b in blocks)
+        return tuple(block_diag(*([b] * self.n_spans)) for b in blocks)
 
     # ------------------------------------------------------------------ rows
 
@@ -555,11 +565,7 @@ class BridgeKernel:
                 bd = b * self._keff_inv_all
                 cap = bd @ b.T
                 cap.flat[:: cap.shape[0] + 1] += 1.0
-                _, z, info = dposv(cap, bd @ rhs)
-                if info != 0:
-                    raise np.linalg.LinAlgError(
-                        f"effective matrix of the bridge is not positive definite (info={info})")
-                q_new -= z @ bd
+                q_new -= _solve(cap, bd @ rhs, "the bridge") @ bd
         else:
             n, S = self.n_per_span, self.n_spans
             rhs = rhs.reshape(S, n)
@@ -574,12 +580,7 @@ class BridgeKernel:
                 gram = np.matmul(r.T * w3[:, idx].T.ravel(), r)
                 gram *= c.a0
                 gram += self._keff
-                _, q_s, info = dposv(gram, rhs[s])
-                if info != 0:
-                    raise np.linalg.LinAlgError(
-                        f"effective matrix of span {s + 1} is not positive definite (info={info})"
-                    )
-                q_new[s] = q_s
+                q_new[s] = _solve(gram, rhs[s], f"span {s + 1}")
             q_new = q_new.reshape(-1)
         work = self._work
         work[0] = q_new

@@ -38,8 +38,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from ..linalg import eigh_generalized
 from ..newmark import Newmark
 
 _log = logging.getLogger(__name__)
@@ -556,7 +556,7 @@ def eigen(params: VehicleParams) -> list[Mode]:
     damping is not proportional, so it is an estimate; the bogie bounce modes come out overdamped).
     """
     mats = vehicle_matrices(params)
-    w2, phi = scipy.linalg.eigh(mats.K, mats.M)
+    w2, phi = eigh_generalized(mats.K, mats.M)
     modes = []
     for i in np.argsort(w2):
         shape = phi[:, i]
