@@ -17,6 +17,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fmus.build import build_all
@@ -308,24 +309,27 @@ def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
     assert "fmi2Error" in text and "no libpython" in text and "LD_PRELOAD" in text, text[-3000:]
 
 
-def test_missing_dependency_is_named_in_the_hosts_log(fmus_dir, tmp_path):
-    """A host Python without SciPy: fmi2Instantiate fails and the log names the missing module."""
+@pytest.mark.parametrize("name", ["Vehicle", "Bridge"])
+def test_missing_numpy_is_named_in_the_hosts_log(fmus_dir, tmp_path, name):
+    """A host Python without NumPy: fmi2Instantiate fails and the log names NumPy, the FMUs' one
+    dependency (FMPy itself needs NumPy, so the module is blocked after FMPy has loaded)."""
     script = textwrap.dedent(f"""
         import sys
-        sys.modules["scipy"] = None   # this interpreter has no SciPy
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                                fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                calloc, free)
-        fmu = {str(fmus_dir / 'Vehicle.fmu')!r}
+        fmu = {str(fmus_dir / f'{name}.fmu')!r}
         md = read_model_description(fmu)
+        unzipped = extract(fmu)
+        sys.modules["numpy"] = None   # from here on, this interpreter has no NumPy
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(
             lambda env, name, status, category, text: print(status, text.decode()))
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
-                          modelIdentifier="Vehicle", instanceName="probe")
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                          modelIdentifier={name!r}, instanceName="probe")
         try:
             slave.instantiate(callbacks=callbacks)
         except Exception as exc:
@@ -335,4 +339,86 @@ def test_missing_dependency_is_named_in_the_hosts_log(fmus_dir, tmp_path):
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "instantiate failed" in done.stdout
-    assert "scipy" in done.stdout, done.stdout[-2000:]
+    assert f"{name}.fmu needs NumPy" in done.stdout, done.stdout[-2000:]
+    assert "pip install numpy" in done.stdout, done.stdout[-2000:]
+
+
+# Installed as ``sitecustomize`` on PYTHONPATH, so that SciPy is blocked before anything runs.
+_NO_SCIPY = """
+import sys
+
+
+class _NoScipy:
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ImportError(f"{name} is blocked in this interpreter", name=name)
+        return None
+
+
+sys.meta_path.insert(0, _NoScipy())
+"""
+
+# Both FMUs through FMPy: the car under harmonic wheelset motion, and one wheel load with its
+# mass crossing span 1 at 60 m/s (the Woodbury solve of the contact mass runs every step).
+_RUN_BOTH = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from fmpy import simulate_fmu
+    vehicle, bridge, out = sys.argv[1:4]
+    h, stop = 1e-3, 0.5
+    t = np.arange(0.0, stop + h / 2, h)
+    names, cols = [], [t]
+    for k in range(1, 5):
+        for q, a, f in (("z", 1e-3, 1.5), ("y", 1e-3 if k < 3 else -1e-3, 0.8), ("roll", 1e-3, 3.0)):
+            w = 2 * np.pi * f
+            names += [f"wheelset[{k}].{q}", f"wheelset[{k}].v{q}", f"wheelset[{k}].a{q}"]
+            cols += [a * np.sin(w * t), a * w * np.cos(w * t), -a * w * w * np.sin(w * t)]
+    signal = np.array(list(zip(*cols)), dtype=[("time", float)] + [(n, float) for n in names])
+    car_out = ["body.z", "body.az", "body.ay", "body.aroll", "wheelset[1].Fz", "wheelset[2].Fy"]
+    car = simulate_fmu(vehicle, stop_time=stop, step_size=h, output_interval=h, input=signal,
+                       output=car_out)
+    load = np.array(list(zip(t, 2.0 + 60.0 * t, np.full(t.size, 1.4e5), np.full(t.size, 3e3))),
+                    dtype=[("time", float), ("contact[1].x", float), ("contact[1].Fz", float),
+                           ("contact[1].Fy", float)])
+    deck_out = ["span[1].mid.z", "span[1].mid.az", "span[1].mid.y", "span[1].mid.roll",
+                "contact[1].z", "contact[1].y"]
+    deck = simulate_fmu(bridge, stop_time=stop, step_size=h, output_interval=h, input=load,
+                        start_values={"contact[1].m": 2400.0, "contact[1].J": 1200.0},
+                        output=deck_out)
+    try:
+        import scipy  # noqa: F401
+        scipy_importable = True
+    except ImportError:
+        scipy_importable = False
+    np.savez(out, scipy_importable=scipy_importable, scipy_loaded="scipy" in sys.modules,
+             **{"car/" + n: car[n] for n in car_out}, **{"deck/" + n: deck[n] for n in deck_out})
+""")
+
+
+def test_both_fmus_run_in_a_host_python_without_scipy(fmus_dir, tmp_path):
+    """Both FMUs need NumPy only: with SciPy blocked from import (a ``sys.meta_path`` finder in
+    ``sitecustomize``), a run of each gives the same numbers as in a Python with SciPy."""
+    blocker = tmp_path / "no_scipy"
+    blocker.mkdir()
+    (blocker / "sitecustomize.py").write_text(_NO_SCIPY)
+    runs = {}
+    for label, extra in (("normal", None), ("no_scipy", str(blocker))):
+        env = dict(os.environ)
+        if extra:
+            env["PYTHONPATH"] = os.pathsep.join(p for p in (extra, env.get("PYTHONPATH")) if p)
+        out = tmp_path / f"{label}.npz"
+        done = subprocess.run([sys.executable, "-c", _RUN_BOTH, str(fmus_dir / "Vehicle.fmu"),
+                               str(fmus_dir / "Bridge.fmu"), str(out)], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, f"{label}: {done.stderr[-3000:]}"
+        with np.load(out) as data:
+            runs[label] = {k: data[k] for k in data.files}
+    normal, blocked = runs["normal"], runs["no_scipy"]
+    assert not blocked["scipy_importable"] and not blocked["scipy_loaded"]
+    assert normal["scipy_importable"]  # the comparison run is a Python that has SciPy
+    channels = [k for k in normal if "/" in k]
+    for key in channels:
+        peak = np.max(np.abs(normal[key]))
+        assert peak > 0.0, key  # every compared channel responds
+        np.testing.assert_allclose(blocked[key], normal[key], rtol=0, atol=1e-12 * peak,
+                                   err_msg=key)

@@ -1,0 +1,65 @@
+"""The NumPy-only linear algebra of the FMU kernels (``fmus.linalg``) against independent answers."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from fmus.bridge.beam import assemble_span
+from fmus.bridge.kernel import BridgeParams
+from fmus.linalg import block_diag, eigh_generalized
+
+
+def test_two_mass_chain_matches_the_closed_form():
+    # Masses m1, m2 on springs k1 (ground–m1) and k2 (m1–m2): det(K − λM) = 0 is the quadratic
+    # m1 m2 λ² − (m1 k2 + m2 (k1 + k2)) λ + k1 k2 = 0 (expand the 2×2 determinant).
+    m1, m2, k1, k2 = 3.0, 1.5, 2.0e4, 5.0e3
+    K = np.array([[k1 + k2, -k2], [-k2, k2]])
+    M = np.diag([m1, m2])
+    a, b, c = m1 * m2, -(m1 * k2 + m2 * (k1 + k2)), k1 * k2
+    disc = math.sqrt(b * b - 4 * a * c)
+    exact = np.array([(-b - disc) / (2 * a), (-b + disc) / (2 * a)])
+    lam, phi = eigh_generalized(K, M)
+    np.testing.assert_allclose(lam, exact, rtol=1e-14)
+    np.testing.assert_allclose(phi.T @ M @ phi, np.eye(2), atol=1e-14)
+    np.testing.assert_allclose(phi.T @ K @ phi, np.diag(exact), rtol=1e-13, atol=1e-10)
+
+
+def test_random_pencil_matches_lapack_sygvd():
+    # Second method: SciPy's eigh (LAPACK dsygvd) on a well-conditioned random pencil.
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((12, 12))
+    b = rng.standard_normal((12, 12))
+    K, M = a @ a.T, b @ b.T + 12 * np.eye(12)
+    lam, phi = eigh_generalized(K, M)
+    ref_lam, ref_phi = scipy.linalg.eigh(K, M)
+    np.testing.assert_allclose(lam, ref_lam, rtol=1e-12)
+    # vectors up to sign: |φ_iᵀ M φ_ref,i| = 1 for simple eigenvalues
+    np.testing.assert_allclose(np.abs(np.sum(phi * (M @ ref_phi), axis=0)), 1.0, rtol=1e-11)
+
+
+def test_bridge_span_eigenvalues_are_their_rayleigh_quotients():
+    # The span's pencil is stiff (K up to 1e12, low ω² ~ 1e2): the eigenvalues of the default
+    # span equal the Rayleigh quotients φᵀKφ / φᵀMφ of their own vectors, evaluated in extended
+    # precision (x86 80-bit long double), to 1e-10. (LAPACK's dsygvd through SciPy misses them by
+    # 3.7e-10 on the same span, measured when this module was written.)
+    assert np.finfo(np.longdouble).eps < 1e-18, "needs an extended-precision long double"
+    span = assemble_span(BridgeParams().section(), 32.0, 20)
+    lam, phi = eigh_generalized(span.K, span.M)
+    v = phi[:, :25].astype(np.longdouble)
+    k, m = span.K.astype(np.longdouble), span.M.astype(np.longdouble)
+    quotient = np.einsum("ik,ij,jk->k", v, k, v) / np.einsum("ik,ij,jk->k", v, m, v)
+    np.testing.assert_allclose(lam[:25], quotient.astype(float), rtol=1e-10)
+
+
+def test_not_positive_definite_mass_is_refused():
+    with pytest.raises(np.linalg.LinAlgError):
+        eigh_generalized(np.eye(2), np.diag([1.0, -1.0]))
+
+
+def test_block_diag_matches_scipy_and_keeps_shapes():
+    blocks = [np.arange(4.0).reshape(2, 2), np.array([[5.0]]), np.arange(6.0).reshape(2, 3)]
+    np.testing.assert_array_equal(block_diag(*blocks), scipy.linalg.block_diag(*blocks))
+    with pytest.raises(ValueError, match="block 0"):
+        block_diag(np.zeros((2, 2, 2)))
