@@ -3,11 +3,50 @@
 The FMUs bundle the kernels (``fmus/build.py``) and run in whatever Python the FMI host brings, so
 everything they import at instantiation and in a step is NumPy: a host needs NumPy and nothing
 else. SciPy stays where it earns its place, outside the FMUs (point sets, spectra, signal filters).
+One exception is a speed-up, not a need: :func:`solve_spd`, on the bridge's per-step path, takes
+LAPACK's Cholesky solve from SciPy when the host has it (about half the time of NumPy's LU solve
+at the bridge's 48 contact rows) and NumPy's solve otherwise; the two agree to round-off
+(``tests/fmus/test_linalg.py``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+try:  # optional: a faster SPD solve on the bridge's per-step path
+    from scipy.linalg.lapack import dposv as _dposv
+except ImportError:  # a host Python without SciPy runs the NumPy path
+    _dposv = None
+
+
+def solve_spd(matrix, rhs, what: str, *, lapack: bool = True):
+    """``matrix⁻¹ rhs`` for a symmetric positive definite ``matrix``.
+
+    Parameters
+    ----------
+    matrix : ndarray, shape (n, n)
+    rhs : ndarray, shape (n,) or (n, k)
+    what : str
+        What the matrix belongs to, for the error message.
+    lapack : bool
+        Use LAPACK ``dposv`` (Cholesky) through SciPy when it is importable; ``False`` forces
+        NumPy's ``solve`` (LU, ``gesv``), the path of a host without SciPy.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        The matrix is singular (NumPy path) or not positive definite (LAPACK path).
+    """
+    if lapack and _dposv is not None:
+        _, x, info = _dposv(matrix, rhs)
+        if info != 0:
+            raise np.linalg.LinAlgError(
+                f"effective matrix of {what} is not positive definite (info={info})")
+        return x
+    try:
+        return np.linalg.solve(matrix, rhs)
+    except np.linalg.LinAlgError as exc:
+        raise np.linalg.LinAlgError(f"effective matrix of {what} is singular") from exc
 
 
 def eigh_generalized(K, M):

@@ -1,6 +1,7 @@
 """The bridge: simply supported spans of 3D beams carrying moving contacts.
 
-Pure NumPy (no FMI; no SciPy, so that the FMU runs in a host whose Python lacks it). Every span
+Pure NumPy (no FMI; SciPy only as an optional speed-up of one solve, :func:`..linalg.solve_spd`,
+so that the FMU runs in a host whose Python lacks it). Every span
 is its own beam (:mod:`.beam`), solved either in modal coordinates (the lowest ``n_modes``
 non-axial modes of a span) or in full finite-element coordinates (``n_modes = 0``, the reference). The generalized coordinates of the bridge are the
 concatenation of the spans' coordinates, ``n_dof = n_spans · n_per_span``.
@@ -30,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..linalg import block_diag, eigh_generalized
+from ..linalg import block_diag, eigh_generalized, solve_spd
 from ..newmark import NewmarkCoefficients
 from .beam import MODE_KINDS, Section, SpanModel, assemble_span
 
@@ -212,17 +213,6 @@ class MonitorRows(NamedTuple):
     z: np.ndarray
     y: np.ndarray
     roll: np.ndarray
-
-
-def _solve(matrix, rhs, what):
-    """``matrix⁻¹ rhs`` for the symmetric positive definite effective matrix of ``what``.
-
-    NumPy's LU solve (LAPACK ``gesv``); a singular matrix raises ``LinAlgError`` naming ``what``.
-    """
-    try:
-        return np.linalg.solve(matrix, rhs)
-    except np.linalg.LinAlgError as exc:
-        raise np.linalg.LinAlgError(f"effective matrix of {what} is singular") from exc
 
 
 class BridgeKernel:
@@ -565,7 +555,7 @@ class BridgeKernel:
                 bd = b * self._keff_inv_all
                 cap = bd @ b.T
                 cap.flat[:: cap.shape[0] + 1] += 1.0
-                q_new -= _solve(cap, bd @ rhs, "the bridge") @ bd
+                q_new -= solve_spd(cap, bd @ rhs, "the bridge") @ bd
         else:
             n, S = self.n_per_span, self.n_spans
             rhs = rhs.reshape(S, n)
@@ -580,7 +570,7 @@ class BridgeKernel:
                 gram = np.matmul(r.T * w3[:, idx].T.ravel(), r)
                 gram *= c.a0
                 gram += self._keff
-                q_new[s] = _solve(gram, rhs[s], f"span {s + 1}")
+                q_new[s] = solve_spd(gram, rhs[s], f"span {s + 1}")
             q_new = q_new.reshape(-1)
         work = self._work
         work[0] = q_new

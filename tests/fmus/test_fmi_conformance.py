@@ -420,5 +420,9 @@ def test_both_fmus_run_in_a_host_python_without_scipy(fmus_dir, tmp_path):
     for key in channels:
         peak = np.max(np.abs(normal[key]))
         assert peak > 0.0, key  # every compared channel responds
-        np.testing.assert_allclose(blocked[key], normal[key], rtol=0, atol=1e-12 * peak,
+        # the bridge's contact solve is LAPACK's Cholesky (SciPy's dposv) with SciPy and NumPy's
+        # LU without it (fmus/linalg.py, solve_spd): round-off apart, measured 1.1e-12 of the
+        # peak (deck acceleration) over these 500 steps; bound 1e-10 (a wrong or missing solve
+        # differs at the percent level)
+        np.testing.assert_allclose(blocked[key], normal[key], rtol=0, atol=1e-10 * peak,
                                    err_msg=key)

@@ -63,3 +63,22 @@ def test_block_diag_matches_scipy_and_keeps_shapes():
     np.testing.assert_array_equal(block_diag(*blocks), scipy.linalg.block_diag(*blocks))
     with pytest.raises(ValueError, match="block 0"):
         block_diag(np.zeros((2, 2, 2)))
+
+
+def test_solve_spd_lapack_and_numpy_paths_agree():
+    """The bridge's per-step solve: SciPy's dposv (when present) and NumPy's solve (a host
+    without SciPy) give the same solution to round-off, and both refuse a bad matrix."""
+    from fmus.linalg import solve_spd
+
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((48, 48))
+    spd = a @ a.T + 48 * np.eye(48)
+    rhs = rng.standard_normal((48, 3))
+    fast = solve_spd(spd, rhs, "test")
+    plain = solve_spd(spd, rhs, "test", lapack=False)
+    np.testing.assert_allclose(spd @ plain, rhs, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast, plain, rtol=1e-12, atol=1e-14)
+    with pytest.raises(np.linalg.LinAlgError, match="test"):
+        solve_spd(np.zeros((3, 3)), np.ones(3), "test", lapack=False)
+    with pytest.raises(np.linalg.LinAlgError, match="test"):
+        solve_spd(-np.eye(3), np.ones(3), "test")
