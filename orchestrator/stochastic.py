@@ -62,8 +62,8 @@ import numpy as np
 
 from pdem.gpdee import extreme_value, solve
 from pdem.points import mc_points, point_set
-from pdem.study import DriverConfig, DriverReport, SampleFailureError, run_samples, \
-    weighted_moments
+from pdem.study import DriverConfig, DriverReport, SampleFailureError, WorkerPool, \
+    run_samples, weighted_moments
 
 from . import indices
 from .engines import make_engine
@@ -560,8 +560,6 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
                 meta: dict, *, engine: str | None, workers: int, scheduler, out, figures,
                 settings: StochasticSettings | None, overwrite: bool, progress: bool,
                 pool=None) -> StochasticOutcome:
-    from pdem.study import WorkerPool
-
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     path = Path(out)
@@ -864,7 +862,7 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
              seed: int | None = None, engine: str | None = None, workers: int = 1,
              scheduler: Any = None, figures: str | Path | None = None,
              settings: StochasticSettings | None = None, overwrite: bool = False,
-             progress: bool = True, pool=None) -> StochasticOutcome:
+             progress: bool = True, pool: WorkerPool | None = None) -> StochasticOutcome:
     """The PDEM analysis: representative points → engine runs → GPDEE per channel.
 
     Parameters
@@ -933,7 +931,8 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
 def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int = 0,
             engine: str | None = None, workers: int = 1, scheduler: Any = None,
             figures: str | Path | None = None, settings: StochasticSettings | None = None,
-            overwrite: bool = False, progress: bool = True, pool=None) -> StochasticOutcome:
+            overwrite: bool = False, progress: bool = True,
+            pool: WorkerPool | None = None) -> StochasticOutcome:
     """Monte Carlo with the same model: independent uniform points, probabilities ``1/n``.
 
     Parameters are those of :func:`run_pdem`, with ``n_samples`` samples drawn from

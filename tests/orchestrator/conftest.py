@@ -57,3 +57,21 @@ def default_smooth_runs(fmu_dir):
             engine.close()
     out["monolithic"] = MonolithicEngine(study).run(None)
     return out
+
+
+#: A one-trailer, one-span study of a fraction of a second: the stochastic CLI tests' case.
+TINY = """
+[train]
+cars = ["trailer"]
+speed_kmh = 250.0
+[bridge]
+n_spans = 1
+n_elements = 10
+[track]
+wavelength_min = 5.0
+n_components = 10
+[run]
+dt = 0.002
+run_in = 0.0
+tail = 0.2
+"""

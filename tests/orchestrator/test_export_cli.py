@@ -16,21 +16,8 @@ import pytest
 
 from orchestrator.cli import build_parser, main
 
-TINY = """
-[train]
-cars = ["trailer"]
-speed_kmh = 250.0
-[bridge]
-n_spans = 1
-n_elements = 10
-[track]
-wavelength_min = 5.0
-n_components = 10
-[run]
-dt = 0.002
-run_in = 0.0
-tail = 0.2
-"""
+from .conftest import TINY
+
 CHANNELS = "car1.body.az,bridge.span1.mid.z,car1.body.comfort"
 
 

@@ -22,6 +22,8 @@ from scipy import signal
 from orchestrator import indices
 from orchestrator.cli import main
 
+from .conftest import TINY
+
 # ISO 2631-1:1997 Table 3 (factors × 1000, nominal one-third-octave frequencies), from a public
 # transcription. It has evident slips above 8 Hz (W_d at 10 Hz: 212 where the formula and the
 # neighbouring entries give 202; W_k at 16 Hz: 768 where rounding would give 769), so the five
@@ -169,23 +171,6 @@ def test_lateral_force_limit_en14363():
     assert "EN 14363" in label
 
 
-TINY = """
-[train]
-cars = ["trailer"]
-speed_kmh = 250.0
-[bridge]
-n_spans = 1
-n_elements = 10
-[track]
-wavelength_min = 5.0
-n_components = 10
-[run]
-dt = 0.002
-run_in = 0.0
-tail = 0.2
-"""
-
-
 def test_pdem_writes_indices_with_exceedance(tmp_path):
     """The stored indices follow from the stored wheelset resultant (the track's eccentricity
     couples the vertical irregularity into deck torsion, so Fy and Mx are small but not zero),
@@ -196,8 +181,10 @@ def test_pdem_writes_indices_with_exceedance(tmp_path):
     chans = ("car1.wheelset1.Fz,car1.wheelset1.Fy,car1.wheelset1.Mx,car1.wheelset1.unloading,"
              "car1.wheelset1.Q_over_P,car1.wheelset1.lateral_force,car1.body.sperling_z,"
              "car1.body.comfort")
+    # float64 histories: the indices are checked against the stored loads to round-off
     assert main(["-q", "pdem", "--config", str(cfg), "--points", "16", "--engine", "monolithic",
-                 "--workers", "1", "--channels", chans, "--out", str(out)]) == 0
+                 "--workers", "1", "--precision", "64", "--channels", chans,
+                 "--out", str(out)]) == 0
     from orchestrator.study import load_study
 
     car = load_study(cfg).train.cars[0]

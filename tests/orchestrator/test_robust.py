@@ -31,21 +31,8 @@ import pytest
 from orchestrator import engines, results, stochastic
 from orchestrator.cli import main
 
-TINY = """
-[train]
-cars = ["trailer"]
-speed_kmh = 250.0
-[bridge]
-n_spans = 1
-n_elements = 10
-[track]
-wavelength_min = 5.0
-n_components = 10
-[run]
-dt = 0.002
-run_in = 0.0
-tail = 0.2
-"""
+from .conftest import TINY
+
 
 N = 8
 CHANNELS = "bridge.span1.mid.az,car1.body.az"

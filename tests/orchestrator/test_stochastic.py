@@ -23,21 +23,8 @@ from orchestrator import stochastic
 from orchestrator.cli import main
 from orchestrator.results import channel_digest
 
-TINY = """
-[train]
-cars = ["trailer"]
-speed_kmh = 250.0
-[bridge]
-n_spans = 1
-n_elements = 10
-[track]
-wavelength_min = 5.0
-n_components = 10
-[run]
-dt = 0.002
-run_in = 0.0
-tail = 0.2
-"""
+from .conftest import TINY
+
 
 N = 24
 
@@ -235,8 +222,13 @@ def test_pool_of_two_workers_equals_in_process(pdem_file, study_file, tmp_path):
     with h5py.File(pdem_file, "r") as a, h5py.File(out, "r") as b:
         for name in stochastic.DEFAULT_CHANNELS:
             x = a[f"channels/{name}/samples"][()]
-            np.testing.assert_allclose(b[f"channels/{name}/samples"][()], x, rtol=0,
-                                       atol=1e-10 * np.abs(x).max())
+            # the two runs batch the monolithic samples differently (24 in one batch, 12 per
+            # worker), which moves the float64 histories by ~1e-12 of peak (docs/results.md,
+            # determinism); stored in float32, such a value can round to the neighbouring
+            # float32, so one float32 spacing is allowed besides (seen: 1 of 15288 values)
+            np.testing.assert_array_less(np.abs(b[f"channels/{name}/samples"][()] - x),
+                                         1e-10 * np.abs(x).max() + np.spacing(np.abs(x))
+                                         + 1e-30)
             # statistics computed one channel per worker process equal the serial ones
             for key in ("std", "pdf", "extreme/pdf"):
                 ref = a[f"channels/{name}/{key}"][()]
