@@ -97,7 +97,8 @@ class Estimate:
 
 def estimate(study: Study, *, n_samples: int = 1, n_dim: int = 0,
              n_channels: int | None = None, n_grid: int = 0, batch: int = 1,
-             engine: str | None = None) -> Estimate:
+             engine: str | None = None, kept: int | None = None,
+             value_bytes: int = 8) -> Estimate:
     """Estimate a run (``n_samples = 1``) or a stochastic study of ``study``.
 
     Parameters
@@ -115,6 +116,11 @@ def estimate(study: Study, *, n_samples: int = 1, n_dim: int = 0,
         Samples integrated together in one task.
     engine : str, optional
         Default: the study's.
+    kept : int, optional
+        Samples whose histories are stored (default all; an MCS keeps the first
+        ``keep_samples`` and streams its statistics).
+    value_bytes : int
+        Bytes per stored history value (4: float32, the studies' default; 8: float64).
 
     Returns
     -------
@@ -129,10 +135,12 @@ def estimate(study: Study, *, n_samples: int = 1, n_dim: int = 0,
     stored = recorded if n_channels is None else int(n_channels)
     per_run = 8 * n_points * (recorded + 9 * study.train.n_wheelsets)
     run_memory = per_run * max(1, int(batch))
-    memory = run_memory + 2 * 8 * n_samples * n_dim
-    if n_samples > 1:
+    kept = n_samples if kept is None else int(kept)
+    # points and probabilities, the maxima of every sample, one run (batch) of histories
+    memory = run_memory + 2 * 8 * n_samples * n_dim + 8 * n_samples * stored
+    if n_samples > 1 and n_grid:  # the GPDEE reads one channel's histories of every sample
         memory = max(memory, 4 * 8 * n_samples * n_points + 2 * 8 * n_points * n_grid)
-    disk = 8 * n_samples * n_points * stored
+    disk = value_bytes * kept * n_points * stored + 8 * n_samples * stored  # uncompressed
     name = engine or study.engine.name
     step = COSIM_STEP_S * (1 + study.train.n_cars) / 9 if name == "cosim" \
         else MONOLITHIC_SAMPLE_STEP_S

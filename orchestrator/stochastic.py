@@ -396,9 +396,14 @@ def _vehicle_fmu_label(study: Study, fmu_dir: str | None) -> str:
                              n_contacts=train_layout(study.train.cars).n_contacts,
                              fmi=study.engine.fmi)
     return vehicle_plan(study, vehicle).label
+
+
 def _check_size(study: Study, engine: str | None, settings: StochasticSettings | None,
                 n_samples: int, n_dim: int, setting: str, out) -> None:
-    """Refuse, before the points are drawn, a study that cannot fit (:mod:`.budget`)."""
+    """Refuse, before the points are drawn, a study that cannot fit (:mod:`.budget`).
+
+    ``setting`` is ``--points`` for PDEM (every history kept, the GPDEE reads them) and
+    ``--samples`` for MCS (histories of the first ``keep_samples``, statistics streamed)."""
     from .budget import check_budget, estimate, step_setting
     from .filelock import check_output_folder
 
@@ -406,8 +411,12 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     batch = settings.batch_size or (min(50, n_samples) if engine == "monolithic" else 1)
+    pdem = setting == "--points"
+    kept = n_samples if pdem or settings.keep_samples is None and n_samples <= 5000 else \
+        min(n_samples, 5000 if settings.keep_samples is None else int(settings.keep_samples))
     check_budget(estimate(study, n_samples=n_samples, n_dim=n_dim, n_channels=len(names),
-                          n_grid=settings.n_grid, batch=batch, engine=engine),
+                          n_grid=settings.n_grid if pdem else 0, batch=batch, engine=engine,
+                          kept=kept, value_bytes=study.output.precision // 8),
                  steps=step_setting(study), samples=setting, out=out)
 
 
