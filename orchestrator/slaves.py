@@ -164,6 +164,11 @@ class Slave:
         Instance name used in every error message.
     """
 
+    #: Prefix of the FMI calls named in errors, and the FMI type name of integer variables.
+    FMI = "fmi2"
+    INTEGER_TYPE = "Integer"
+
+
     def __init__(self, archive: FmuArchive, name: str):
         from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
                                fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
@@ -246,31 +251,36 @@ class Slave:
             Ports whose current values are set during initialisation mode.
         """
         self.time = float(start_time)
-        integers = [n for n in parameters if self.archive.types.get(n) == "Integer"]
+        integers = [n for n in parameters if self.archive.types.get(n) == self.INTEGER_TYPE]
         if integers:
             self.set_integers({n: parameters[n] for n in integers})
         names = [n for n in parameters if n not in integers]
         if names:
             port = Port(self, names, np.array([float(parameters[n]) for n in names]))
             self.set(port)
-        self._guard("fmi2SetupExperiment", self._fmu.setupExperiment, None, self.time)
-        self._guard("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        self._enter_initialization()
         for p in inputs:
             self.set(p)
-        self._guard("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._guard(f"{self.FMI}ExitInitializationMode", self._fmu.exitInitializationMode)
         self._initialized = True
 
+    def _enter_initialization(self) -> None:
+        """FMI 2.0: set up the experiment at ``self.time``, then enter initialisation mode."""
+        self._guard("fmi2SetupExperiment", self._fmu.setupExperiment, None, self.time)
+        self._guard("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
     def reset(self) -> None:
-        """``fmi2Reset``: back to the instantiated state; call :meth:`initialize` again."""
+        """``fmi2Reset``/``fmi3Reset``: back to the instantiated state; call :meth:`initialize`
+        again."""
         self.free_states()
-        self._guard("fmi2Reset", self._fmu.reset)
+        self._guard(f"{self.FMI}Reset", self._fmu.reset)
         self.time = 0.0
         self._initialized = False
 
     def terminate(self) -> None:
         self.free_states()
         if self._initialized:
-            self._guard("fmi2Terminate", self._fmu.terminate)
+            self._guard(f"{self.FMI}Terminate", self._fmu.terminate)
             self._initialized = False
 
     def free(self) -> None:
@@ -347,6 +357,10 @@ class Slave3(Slave):
     ``fmi3EnterInitializationMode``, and co-simulation enters step mode at its exit.
     """
 
+    FMI = "fmi3"
+    INTEGER_TYPE = "Int32"
+
+
     def __init__(self, archive: FmuArchive, name: str):
         from fmpy.fmi3 import FMU3Slave
 
@@ -377,35 +391,11 @@ class Slave3(Slave):
         """FMI 3.0 logger callback (no instance argument): as :meth:`Slave._log`."""
         self._log(env, None, status, category, message)
 
-    def initialize(self, parameters: Mapping[str, float], start_time: float = 0.0,
-                   inputs: Sequence[Port] = ()) -> None:
-        """As :meth:`Slave.initialize`, with FMI 3.0's calls (parameters set while instantiated)."""
-        self.time = float(start_time)
-        integers = [n for n in parameters if self.archive.types.get(n) == "Int32"]
-        if integers:
-            self.set_integers({n: parameters[n] for n in integers})
-        names = [n for n in parameters if n not in integers]
-        if names:
-            self.set(Port(self, names, np.array([float(parameters[n]) for n in names])))
+    def _enter_initialization(self) -> None:
+        """FMI 3.0 has no setup call: the start time goes with entering initialisation mode
+        (parameters are set while instantiated, as in :meth:`Slave.initialize`)."""
         self._guard("fmi3EnterInitializationMode", self._fmu.enterInitializationMode,
                     None, self.time)
-        for p in inputs:
-            self.set(p)
-        self._guard("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
-        self._initialized = True
-
-    def reset(self) -> None:
-        """``fmi3Reset``: back to the instantiated state; call :meth:`initialize` again."""
-        self.free_states()
-        self._guard("fmi3Reset", self._fmu.reset)
-        self.time = 0.0
-        self._initialized = False
-
-    def terminate(self) -> None:
-        self.free_states()
-        if self._initialized:
-            self._guard("fmi3Terminate", self._fmu.terminate)
-            self._initialized = False
 
     def free(self) -> None:
         """Free the instance (``fmi3FreeInstance``, allowed in every state)."""
