@@ -254,7 +254,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--samples", type=int, default=5000, metavar="N", help="number of samples")
     p.add_argument("--keep-samples", type=int, default=None, metavar="K",
                    help="store the histories of the first K samples only (default: all up to "
-                        "5000, then 5000); moments, maxima and histograms use every sample")
+                        "5000, else 1000); moments, maxima and histograms use every sample")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
     p.set_defaults(func=_cmd_mcs)
 

@@ -20,7 +20,8 @@ File layout added to ``docs/interfaces.md``'s (all under the same file):
 * ``points`` ``(n_samples, n_dim)`` in ``[0, 1)``, ``probabilities`` ``(n_samples,)``;
 * ``channels/<name>/samples`` ``(keep_samples, n_steps)`` — the stochastic channels only, float32
   unless the study's ``output.precision`` is 64 (root attribute ``keep_samples``: every sample
-  for PDEM, ``min(n, 5000)`` for MCS unless ``StochasticSettings.keep_samples`` says otherwise);
+  for PDEM; for MCS every sample up to 5000 and the first 1000 beyond, unless
+  ``StochasticSettings.keep_samples`` says otherwise: :func:`default_keep_samples`);
 * ``channels/<name>/running/`` — the running statistics (:class:`_RunningStatistics`) of the
   samples marked ``done``, from which a resumed run continues;
 * MCS only: ``channels/<name>/hist`` ``(n_times, n_bins)``, ``hist_edges``, ``hist_time``,
@@ -158,8 +159,8 @@ class StochasticSettings:
         FMU directory for the co-simulation (default: the study's, then the build cache).
     keep_samples : int, optional
         Store the histories of the first ``keep_samples`` samples only (MCS; default: all for
-        PDEM, whose GPDEE needs them, and ``min(n, 5000)`` for MCS). Moments, maxima and the
-        MCS histogram always include every sample.
+        PDEM, whose GPDEE needs them; for MCS, :func:`default_keep_samples`). Moments, maxima
+        and the MCS histogram always include every sample.
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
@@ -190,6 +191,26 @@ class StochasticSettings:
                                               or self.keep_samples < 0):
             raise StudyError("--keep-samples", f"must be a non-negative integer, got "
                                                f"{self.keep_samples!r}")
+
+
+KEEP_ALL_UP_TO = 5000
+"""An MCS of at most this many samples keeps every history by default."""
+KEEP_BEYOND = 1000
+"""A larger MCS keeps the first this many by default: its figures and ``compare`` use the
+streamed statistics, histograms and maxima, and the histories are kept for inspection only. At
+the paper's case with the 19 default channels a kept history costs about 0.31 MB (float32, gzip),
+so 5000 of them would be 1.6 GB."""
+
+
+def default_keep_samples(method: str, n_samples: int) -> int:
+    """How many sample histories a study stores when ``keep_samples`` is not given.
+
+    Every one for PDEM (the GPDEE reads them all) and for an MCS of at most
+    :data:`KEEP_ALL_UP_TO` samples; :data:`KEEP_BEYOND` for a larger MCS.
+    """
+    if method == "pdem" or n_samples <= KEEP_ALL_UP_TO:
+        return int(n_samples)
+    return KEEP_BEYOND
 
 
 @dataclass
@@ -412,8 +433,8 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
     study, engine, names = _prepare(study, engine, settings)
     batch = settings.batch_size or (min(50, n_samples) if engine == "monolithic" else 1)
     pdem = setting == "--points"
-    kept = n_samples if pdem or settings.keep_samples is None and n_samples <= 5000 else \
-        min(n_samples, 5000 if settings.keep_samples is None else int(settings.keep_samples))
+    kept = n_samples if pdem else default_keep_samples("mcs", n_samples) \
+        if settings.keep_samples is None else min(n_samples, int(settings.keep_samples))
     check_budget(estimate(study, n_samples=n_samples, n_dim=n_dim, n_channels=len(names),
                           n_grid=settings.n_grid if pdem else 0, batch=batch, engine=engine,
                           kept=kept, value_bytes=study.output.precision // 8),
@@ -578,7 +599,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
         attrs["vehicle_fmu"] = _vehicle_fmu_label(study, settings.fmu_dir)
     keep = settings.keep_samples
     if keep is None:
-        keep = n if method == "pdem" else min(n, 5000)
+        keep = default_keep_samples(method, n)
     if method == "pdem" and keep != n:
         raise StudyError("--keep-samples", f"a PDEM study keeps every history (its GPDEE needs "
                                            f"them): {n}, got {keep}")
@@ -950,8 +971,8 @@ def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int =
     histogram of every channel at the density instants (``channels/<name>/hist`` ``(n_times,
     n_bins)`` [1/unit], ``hist_edges`` ``(n_bins + 1,)``, ``hist_time``,
     ``hist_front_position``: :class:`pdem.streaming.AlignedHistogram`) are accumulated over
-    every sample; the histories of the first ``settings.keep_samples`` (default
-    ``min(n_samples, 5000)``) are stored.
+    every sample; the histories of the first ``settings.keep_samples`` (default:
+    :func:`default_keep_samples`) are stored.
 
     Returns
     -------

@@ -158,3 +158,28 @@ def test_bad_storage_settings_exit_2(study_file, tmp_path, capsys):
     assert run(study_file, "mcs", out, "--samples", "6", "--keep-samples", "2") == 0
     assert run(study_file, "mcs", out, "--samples", "6", "--keep-samples", "3") == 2
     assert "keep_samples" in capsys.readouterr().err
+
+
+def test_a_large_mcs_keeps_the_first_1000_histories_by_default(study_file, tmp_path,
+                                                                monkeypatch):
+    """The default rule (every history up to 5000 samples, then the first 1000) reaches the
+    file: shrunk here to 6 and 4 so that the study stays small. Moments are those of all 8
+    samples, checked against the float64 samples of the same MCS kept in full."""
+    full = tmp_path / "full.h5"
+    assert run(study_file, "mcs", full, "--samples", "8", "--seed", "3",
+               "--precision", "64") == 0
+    monkeypatch.setattr(stochastic, "KEEP_ALL_UP_TO", 6)
+    monkeypatch.setattr(stochastic, "KEEP_BEYOND", 4)
+    assert stochastic.default_keep_samples("mcs", 6) == 6
+    assert stochastic.default_keep_samples("pdem", 8) == 8
+    part = tmp_path / "part.h5"
+    assert run(study_file, "mcs", part, "--samples", "8", "--seed", "3",
+               "--precision", "64") == 0
+    with h5py.File(full, "r") as a, h5py.File(part, "r") as b:
+        assert a.attrs["keep_samples"] == 8 and b.attrs["keep_samples"] == 4
+        name = stochastic.DEFAULT_CHANNELS[0]
+        x = a[f"channels/{name}/samples"][()]
+        np.testing.assert_array_equal(b[f"channels/{name}/samples"][()], x[:4])
+        np.testing.assert_allclose(b[f"channels/{name}/std"][()], x.std(axis=0), rtol=1e-9,
+                                   atol=1e-12 * x.std(axis=0).max())
+
