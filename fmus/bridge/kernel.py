@@ -1,10 +1,15 @@
 """The bridge: simply supported spans of 3D beams carrying moving contacts.
 
 Pure NumPy (no FMI; SciPy only as an optional speed-up of one solve, :func:`..linalg.solve_spd`,
-so that the FMU runs in a host whose Python lacks it). Every span
-is its own beam (:mod:`.beam`), solved either in modal coordinates (the lowest ``n_modes``
-non-axial modes of a span) or in full finite-element coordinates (``n_modes = 0``, the reference). The generalized coordinates of the bridge are the
-concatenation of the spans' coordinates, ``n_dof = n_spans · n_per_span``.
+so that the FMU runs in a host whose Python lacks it). Every span is its own beam (:mod:`.beam`),
+solved either in modal coordinates (the lowest ``n_modes`` non-axial modes of a span) or in full
+finite-element coordinates (``n_modes = 0``, the reference): the two solver objects of
+:mod:`.solvers`, one of which :class:`BridgeKernel` holds. The generalized coordinates of the
+bridge are the concatenation of the spans' coordinates, ``n_dof = n_spans · n_per_span``.
+
+This module holds the parameters (:class:`BridgeParams`), the kernel, and the names a master
+builds its addresses from (:data:`MONITOR_NAMES`, :data:`CONTACT_MOTION_NAMES`,
+:data:`CONTACT_INPUT_NAMES`, :data:`OFF_BRIDGE_X`).
 
 Equation of motion, at the step end ``t_{n+1}`` (paper Eq. 12a for the mass):
 
@@ -31,16 +36,33 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..linalg import block_diag, eigh_generalized, solve_spd
+from ..linalg import block_diag, eigh_generalized
 from ..newmark import NewmarkCoefficients
 from .beam import MODE_KINDS, Section, SpanModel, assemble_span
+from .solvers import FullSolver, ModalSolver, Placement, SpanSolver
 
 logger = logging.getLogger(__name__)
 
-#: Column order of :meth:`BridgeKernel.monitors`.
+#: The quantities monitored at each span's mid-point (section centroid), in the column order of
+#: :meth:`BridgeKernel.monitors`: vertical displacement ``z`` [m] and acceleration ``az`` [m/s²],
+#: lateral displacement ``y`` [m] and acceleration ``ay`` [m/s²], roll ``roll`` [rad]. The FMI
+#: outputs are ``span[s].mid.<quantity>``; the result channels ``bridge.span<s>.mid.<quantity>``.
 MONITOR_NAMES = ("z", "az", "y", "ay", "roll")
-#: Row order of :meth:`BridgeKernel.contact_motion`.
+#: The deck motion handed to a wheelset at a contact, in the row order of
+#: :meth:`BridgeKernel.contact_motion`: displacements ``(y, roll, z)`` [m, rad, m], their rates
+#: ``v*`` and accelerations ``a*``. The FMI outputs are ``contact[c].<quantity>``; a vehicle's
+#: inputs ``wheelset[k].<quantity>`` are the same quantities.
 CONTACT_MOTION_NAMES = ("y", "roll", "z", "vy", "vroll", "vz", "ay", "aroll", "az")
+#: What a master gives each contact, in the argument order of :meth:`BridgeKernel.set_contacts`
+#: and :meth:`BridgeKernel.step`: position ``x`` [m], loads on the rail ``Fy`` [N], ``Mx`` [N·m],
+#: ``Fz`` [N, positive down], and the riding mass ``m`` [kg] and roll inertia ``J`` [kg·m²].
+#: The FMI inputs are ``contact[c].<quantity>``.
+CONTACT_INPUT_NAMES = ("x", "Fy", "Mx", "Fz", "m", "J")
+#: A contact position off the bridge, on rigid ground before its start [m]: the start value of
+#: every contact slot, and the position a master gives a slot no wheelset uses. Any position
+#: outside ``[0, n_spans · span_length]`` acts the same (zero rows); this is the one the project
+#: uses.
+OFF_BRIDGE_X = -1000.0
 
 #: unit of each parameter of :class:`BridgeParams`, for messages and documentation
 PARAM_UNITS = {
@@ -226,6 +248,19 @@ class BridgeKernel:
     h : float
         Step size [s]; change it later with :meth:`set_step_size`.
 
+    Attributes
+    ----------
+    solver : SpanSolver
+        The coordinates of a span and the solve of a step over them, chosen once from
+        ``params.n_modes``: :class:`.solvers.ModalSolver` (``n_modes > 0``) or
+        :class:`.solvers.FullSolver` (``n_modes = 0``).
+    basis : ndarray, shape (n_free, n_per_span)
+        The span's coordinates over its free finite-element DOFs (``solver.basis``).
+    n_per_span, n_dof : int
+        Coordinates per span and of the whole bridge (``n_spans · n_per_span``).
+    alpha, beta : float
+        Rayleigh damping ``C = α M + β K`` [1/s, s].
+
     Notes
     -----
     All spans are identical, so one eigen-analysis serves them all. The state is at rest at
@@ -233,9 +268,11 @@ class BridgeKernel:
 
     Per step: :meth:`set_contacts` (positions at the step end), optionally
     :meth:`contact_motion` (the deck motion there with the current state), then :meth:`step`.
-    In modal form the effective matrix is diagonal plus the contact masses' low-rank part, solved
-    with the Woodbury identity (one small SPD system over the on-bridge contacts' rows); in full
-    FE form each span carrying contact masses solves its own dense system.
+    The kernel assembles the contact loads and the Newmark history terms, which are the same for
+    both solvers, and the solver finds the displacement at the step end: in modal form the
+    effective matrix is diagonal plus the contact masses' low-rank part, solved with the Woodbury
+    identity (one small SPD system over the on-bridge contacts' rows); in full FE form each span
+    carrying contact masses solves its own dense system.
     """
 
     def __init__(self, params: BridgeParams, n_contacts: int, h: float = 1e-3):
@@ -260,33 +297,17 @@ class BridgeKernel:
         self.alpha = 2 * zeta * w_vert[0] * w_vert[1] / (w_vert[0] + w_vert[1])
         self.beta = 2 * zeta / (w_vert[0] + w_vert[1])
 
-        self.modal = params.n_modes > 0
-        if self.modal:
-            keep = np.flatnonzero(np.array([k != "axial" for k in kinds]))
-            if params.n_modes > keep.size:
-                raise ValueError(
-                    f"n_modes must be at most {keep.size} (the non-axial modes of a span with "
-                    f"n_elements={params.n_elements}), got {params.n_modes}"
-                )
-            keep = keep[: params.n_modes]
-            self.basis = vectors[:, keep]
-            self.mode_frequencies_hz = self._modes.frequencies_hz[keep]
-            self.mode_kinds = tuple(kinds[i] for i in keep)
-            om2 = omega2[keep]
-            self._m_diag = np.ones(keep.size)
-            self._k_diag = om2
-            self._c_diag = self.alpha + self.beta * om2
-            self.M_span = np.diag(self._m_diag)
-            self.K_span = np.diag(self._k_diag)
-            self.C_span = np.diag(self._c_diag)
+        # The span's coordinates and the solve of a step over them, chosen once.
+        self.solver: SpanSolver
+        if params.n_modes > 0:
+            self.solver = ModalSolver(omega2, vectors, self._modes.frequencies_hz, kinds,
+                                      self.alpha, self.beta, params.n_modes, self.n_spans,
+                                      params.n_elements)
         else:
-            self.basis = np.eye(self.span.n_free)
-            self.mode_frequencies_hz = self._modes.frequencies_hz
-            self.mode_kinds = kinds
-            self.M_span = self.span.M
-            self.K_span = self.span.K
-            self.C_span = self.alpha * self.span.M + self.beta * self.span.K
-        self.n_per_span = self.basis.shape[1]
+            self.solver = FullSolver(self.span.M, self.span.K, self._modes.frequencies_hz, kinds,
+                                     self.alpha, self.beta, self.n_spans)
+        self.basis = self.solver.basis
+        self.n_per_span = self.solver.n_per_span
         self.n_dof = self.n_spans * self.n_per_span
 
         # Row polynomials over one span's coordinates: (n_elements, 4, 3·n) for (y, roll, z).
@@ -324,12 +345,13 @@ class BridgeKernel:
         self._pow = np.ones((nc, 1, 4))
         self._arange = np.arange(nc)
         self._length = params.length
+        self._placed = Placement()
         self._place(np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp), np.empty(0))
         self.set_step_size(h)
         logger.debug(
             "bridge kernel: %d spans, %s, %d coordinates per span, alpha=%.4g 1/s, beta=%.4g s",
             S,
-            f"{n} modes" if self.modal else "full FE",
+            self.solver.label,
             n,
             self.alpha,
             self.beta,
@@ -341,15 +363,7 @@ class BridgeKernel:
         """Prepare the Newmark constants and the contact-free effective matrix for step ``h`` [s]."""
         self.coefficients = NewmarkCoefficients(float(h))
         c = self.coefficients
-        if self.modal:
-            self._keff_diag = self._k_diag + c.a0 * self._m_diag + c.a1 * self._c_diag
-            self._keff_inv_diag = 1.0 / self._keff_diag
-            self._keff = np.diag(self._keff_diag)
-            self._keff_inv_all = np.tile(self._keff_inv_diag, self.n_spans)
-            self._c_diag_all = np.tile(self._c_diag, self.n_spans)
-        else:
-            self._keff = c.effective_matrix(self.M_span, self.C_span, self.K_span)
-            self._keff_inv = np.linalg.inv(self._keff)
+        self.solver.set_step_size(c)
         self._history = np.array([[c.a0, c.a2, c.a3], [c.a1, c.a4, c.a5]])
         self._update_map = c.update_map()
 
@@ -357,6 +371,16 @@ class BridgeKernel:
     def h(self) -> float:
         """Current step size [s]."""
         return self.coefficients.h
+
+    @property
+    def mode_frequencies_hz(self) -> np.ndarray:
+        """Natural frequency of each coordinate's mode [Hz], shape (n_per_span,) (full FE: all)."""
+        return self.solver.frequencies_hz
+
+    @property
+    def mode_kinds(self) -> tuple:
+        """Mode family of each coordinate, length n_per_span (full FE: every mode of a span)."""
+        return self.solver.kinds
 
     def modes(self) -> SpanModes:
         """Natural frequencies and mode families of one span (full FE, no contact masses)."""
@@ -370,7 +394,7 @@ class BridgeKernel:
         M, C, K : ndarray, shape (n_dof, n_dof)
             Block diagonal, one block per span (no contact masses).
         """
-        blocks = [self.M_span, self.C_span, self.K_span]
+        blocks = [self.solver.M, self.solver.C, self.solver.K]
         return tuple(block_diag(*([b] * self.n_spans)) for b in blocks)
 
     # ------------------------------------------------------------------ rows
@@ -477,24 +501,23 @@ class BridgeKernel:
     def _place(self, on, element, xi):
         """Rows of the on-bridge contacts ``on`` in global element ``element`` at ``xi`` ∈ [0, 1].
 
-        Only contacts on the bridge are kept: ``self._rows`` is ``(3·k, n_dof)``, row ``f·k + i``
-        for field ``f`` (y, roll, z) of the ``i``-th on-bridge contact, zero outside its span;
-        ``self._local`` is ``(k, 3, n_per_span)``, the same rows over the contact's own span.
+        Only contacts on the bridge are kept, in :attr:`_placed` (a :class:`.solvers.Placement`).
         """
         k, n = on.size, self.n_per_span
-        self._on = on
-        self._span_on = element // self.params.n_elements
+        placed = self._placed
+        placed.on = on
+        placed.span = element // self.params.n_elements
         pw = self._pow[:k]
         pw[:, 0, 1] = xi
         np.multiply(xi, xi, out=pw[:, 0, 2])
         np.multiply(pw[:, 0, 2], xi, out=pw[:, 0, 3])
         # (k, 1, 3n) → (3, k, n): field-major, so the loads (3, n_contacts)[:, on] match the rows.
         local = np.matmul(pw, self._element_poly.take(element, axis=0)).reshape(k, 3, n)
-        self._local = local
+        placed.local = local
         rows = np.zeros((3, k, self.n_spans, n))
         if k:
-            rows[:, self._arange[:k], self._span_on, :] = local.transpose(1, 0, 2)
-        self._rows = rows.reshape(3 * k, self.n_dof)
+            rows[:, self._arange[:k], placed.span, :] = local.transpose(1, 0, 2)
+        placed.rows = rows.reshape(3 * k, self.n_dof)
 
     def contact_motion(self) -> np.ndarray:
         """The deck motion handed to each wheelset, with the current state at the contacts set.
@@ -506,9 +529,10 @@ class BridgeKernel:
             m/s², rad/s², m/s²]; zero for contacts off the bridge.
         """
         out = np.zeros((3, 3, self.n_contacts))  # (q|q̇|q̈, y|roll|z, contact)
-        k = self._on.size
+        placed = self._placed
+        k = placed.on.size
         if k:
-            out[:, :, self._on] = np.matmul(self._state2, self._rows.T).reshape(3, 3, k)
+            out[:, :, placed.on] = np.matmul(self._state2, placed.rows.T).reshape(3, 3, k)
         return out.reshape(9, self.n_contacts)
 
     def step(self, Fy, Mx, Fz, m, J) -> None:
@@ -527,7 +551,6 @@ class BridgeKernel:
         J : array_like, shape (n_contacts,)
             Roll inertia riding on each contact [kg·m²].
         """
-        c = self.coefficients
         load, weight = self._load, self._weight
         load[0] = Fy
         load[1] = Mx
@@ -537,41 +560,14 @@ class BridgeKernel:
         weight[2] = m
         state = self._state2
         x_m, x_c = self._history @ state  # (a0 q + a2 q̇ + a3 q̈, a1 q + a4 q̇ + a5 q̈)
-        on, rows = self._on, self._rows
+        placed = self._placed
+        on, rows = placed.on, placed.rows
         w = weight.take(on, axis=1).reshape(-1)
         # Generalized load plus the contact-mass part of M' x_m (rows vanish off their span).
         g = rows @ x_m
         g *= w
         g += load.take(on, axis=1).reshape(-1)
-        rhs = g @ rows
-        if self.modal:
-            rhs += x_m
-            rhs += self._c_diag_all * x_c
-            q_new = rhs * self._keff_inv_all
-            if w.any():
-                # K_eff + a0 Rᵀ W R with K_eff diagonal: Woodbury, one SPD system over every
-                # on-bridge contact row, (I + B K_eff⁻¹ Bᵀ) z = B K_eff⁻¹ rhs, B = √(a0 W) R.
-                b = rows * np.sqrt(c.a0 * w)[:, None]
-                bd = b * self._keff_inv_all
-                cap = bd @ b.T
-                cap.flat[:: cap.shape[0] + 1] += 1.0
-                q_new -= solve_spd(cap, bd @ rhs, "the bridge") @ bd
-        else:
-            n, S = self.n_per_span, self.n_spans
-            rhs = rhs.reshape(S, n)
-            rhs += x_m.reshape(S, n) @ self.M_span
-            rhs += x_c.reshape(S, n) @ self.C_span
-            q_new = rhs @ self._keff_inv
-            w3 = w.reshape(3, -1)
-            massive = self._span_on[(w3[0] != 0.0) | (w3[1] != 0.0)]
-            for s in np.unique(massive):
-                idx = np.flatnonzero(self._span_on == s)
-                r = self._local[idx].reshape(3 * idx.size, n)
-                gram = np.matmul(r.T * w3[:, idx].T.ravel(), r)
-                gram *= c.a0
-                gram += self._keff
-                q_new[s] = solve_spd(gram, rhs[s], f"span {s + 1}")
-            q_new = q_new.reshape(-1)
+        q_new = self.solver.solve(g @ rows, x_m, x_c, w, placed)
         work = self._work
         work[0] = q_new
         work[1:] = state

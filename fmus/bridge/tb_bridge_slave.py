@@ -49,9 +49,6 @@ except ModuleNotFoundError:
 N_CONTACTS = int(getattr(_options, "N_CONTACTS", 32))
 #: Spans with mid-span monitors, fixed when the FMU is built.
 N_SPANS_MONITORED = int(getattr(_options, "N_SPANS_MONITORED", 3))
-#: Start position of every contact [m]: off the bridge, so an unconnected slot does nothing.
-OFF_BRIDGE_X = -1000.0
-
 logger = logging.getLogger(__name__)
 #: FMI version of this adapter (3 in the copy that fmus/build.py derives for FMI 3.0)
 FMI_VERSION = 2
@@ -73,7 +70,8 @@ _PARAMETER_TEXT = {
     "n_modes": "modes per span in modal superposition, 0 = full finite elements [1]",
 }
 _INPUT_TEXT = {
-    "x": ("position of the contact from the bridge start; off [0, total length] = rigid ground [m]", OFF_BRIDGE_X),
+    "x": ("position of the contact from the bridge start; off [0, total length] = rigid ground [m]",
+          kernel.OFF_BRIDGE_X),
     "Fy": ("lateral force of the wheelset on the rail, +y [N]", 0.0),
     "Mx": ("moment of the wheelset on the rail, +x [N.m]", 0.0),
     "Fz": ("wheel load on the rail, positive down [N]", 0.0),
@@ -112,7 +110,8 @@ def _variables():
                  type="Integer" if name in INTEGER_PARAMETERS else "Real")
         for name, text in _PARAMETER_TEXT.items()
     ]
-    for quantity, (text, start) in _INPUT_TEXT.items():
+    for quantity in kernel.CONTACT_INPUT_NAMES:
+        text, start = _INPUT_TEXT[quantity]
         out += [Variable(f"contact[{c}].{quantity}", "input", start, text) for c in range(1, N_CONTACTS + 1)]
     for quantity in kernel.CONTACT_MOTION_NAMES:
         out += [
@@ -163,7 +162,7 @@ class Bridge(TableAccess, Fmi2Slave):
         table = self.table
         self._parameters = table.slice(list(_PARAMETER_TEXT))
         self._x, self._fy, self._mx, self._fz, self._m, self._j = (
-            table.block(names_of(q)) for q in _INPUT_TEXT)
+            table.block(names_of(q)) for q in kernel.CONTACT_INPUT_NAMES)
         self._motion = table.block([n for q in kernel.CONTACT_MOTION_NAMES for n in names_of(q)])
         self._monitors = table.slice(
             [f"span[{s}].mid.{q}" for s in range(1, N_SPANS_MONITORED + 1) for q in kernel.MONITOR_NAMES]

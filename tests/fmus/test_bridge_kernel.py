@@ -7,7 +7,7 @@ beam theory, Frýba's moving-force solution, Rayleigh's quotient), not from the 
 import numpy as np
 import pytest
 
-from fmus.bridge.kernel import BridgeKernel, BridgeParams
+from fmus.bridge.kernel import OFF_BRIDGE_X, BridgeKernel, BridgeParams
 
 P0 = BridgeParams()  # Table 1 of the paper
 L = P0.span_length
@@ -124,9 +124,10 @@ def test_contact_off_the_bridge_is_rigid_ground():
     for r in rows:
         assert not r[:2].any()
         assert r[2].any()
-    k.set_contacts(np.array([-0.5, 3 * L + 0.5, -100.0]))
+    k.set_contacts(np.array([-0.5, 3 * L + 0.5, OFF_BRIDGE_X]))
     k.step(np.full(3, 1e4), np.full(3, 1e4), np.full(3, 1e5), np.full(3, 2e3), np.full(3, 1e3))
     assert not k.get_state().any()
+    assert not k.contact_motion().any()
 
 
 def test_contact_motion_is_feedthrough_of_positions():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from fmus.bridge import kernel
-from fmus.bridge.tb_bridge_slave import (INTEGER_PARAMETERS, N_CONTACTS, N_SPANS_MONITORED,
-                                         OFF_BRIDGE_X, Bridge)
+from fmus.bridge.kernel import OFF_BRIDGE_X
+from fmus.bridge.tb_bridge_slave import INTEGER_PARAMETERS, N_CONTACTS, N_SPANS_MONITORED, Bridge
 from fmus.slave_support import FmiInputError
 
 
