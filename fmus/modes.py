@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 
 from .bridge.kernel import BridgeKernel, BridgeParams
-from .vehicle.kernel import VehicleParams, eigen
+from .vehicle.modes import eigen
+from .vehicle.params import VehicleParams
 
 #: The paper's first vertical frequency of a span (Yu et al. 2016, Section 3.3), for comparison.
 PAPER_FIRST_VERTICAL_HZ = 5.12

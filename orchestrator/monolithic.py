@@ -38,7 +38,8 @@ import numpy as np
 
 from fmus.bridge.kernel import BridgeKernel, BridgeParams
 from fmus.newmark import NewmarkCoefficients
-from fmus.vehicle.kernel import DOF_NAMES, VehicleParams, vehicle_matrices
+from fmus.vehicle.matrices import DOF_NAMES, vehicle_matrices
+from fmus.vehicle.params import VehicleParams
 
 from .interface import WheelRailInterface
 from .layout import time_grid, train_layout

@@ -23,7 +23,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from fmus.vehicle.kernel import PRESETS, VehicleParams
+from fmus.vehicle.params import PRESETS, VehicleParams
 from pdem.irregularity import PARTITIONS, PLACEMENTS
 
 logger = logging.getLogger(__name__)

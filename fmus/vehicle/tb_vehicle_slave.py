@@ -1,6 +1,7 @@
 """pythonfmu adapter of the 15-DOF car: ``Vehicle.fmu`` (FMI 2.0 Co-Simulation).
 
-A thin layer over :mod:`fmus.vehicle.kernel`: every Real variable lives in one
+A thin layer over :mod:`fmus.vehicle.kernel` (parameters in :mod:`~fmus.vehicle.params`,
+matrices in :mod:`~fmus.vehicle.matrices`): every Real variable lives in one
 :class:`RealTable`; ``do_step`` copies the 36 wheelset inputs in with one fancy index, steps the
 kernel, and copies the 58 time-varying outputs out with one fancy index. The variable names are the
 public contract of ``docs/interfaces.md``; ``fmus/vehicle/README.md`` lists them all.
@@ -36,13 +37,20 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
 
 try:  # inside the FMU: the bundled private copy (a name no other FMU or host uses)
-    from tb_vehicle_lib.vehicle import kernel
+    from tb_vehicle_lib.vehicle.kernel import VehicleModel
+    from tb_vehicle_lib.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET,
+                                                 WHEEL_FORCE_NAMES, WHEELSET_MOTION_NAMES,
+                                                 vehicle_matrices)
+    from tb_vehicle_lib.vehicle.params import TRAILER, VehicleParams
     from tb_vehicle_lib.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess,
                                               Variable, guard_entries)
 except ModuleNotFoundError as exc:  # in-process, from the source tree
     if not (exc.name or "").startswith("tb_vehicle_lib"):
         raise
-    from fmus.vehicle import kernel
+    from fmus.vehicle.kernel import VehicleModel
+    from fmus.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET, WHEEL_FORCE_NAMES,
+                                       WHEELSET_MOTION_NAMES, vehicle_matrices)
+    from fmus.vehicle.params import TRAILER, VehicleParams
     from fmus.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess, Variable,
                                     guard_entries)
 
@@ -77,37 +85,43 @@ _PARAMETER_DESCRIPTIONS = {
     "g": "gravitational acceleration [m/s2]",
 }
 
-_INPUTS = (  # (suffix, meaning) in the order displacement, velocity, acceleration × (y, θ, z)
-    ("y", "lateral displacement imposed by the rail [m]"),
-    ("roll", "roll angle imposed by the rail [rad]"),
-    ("z", "vertical displacement imposed by the rail, positive up [m]"),
-    ("vy", "lateral velocity imposed by the rail [m/s]"),
-    ("vroll", "roll rate imposed by the rail [rad/s]"),
-    ("vz", "vertical velocity imposed by the rail [m/s]"),
-    ("ay", "lateral acceleration imposed by the rail [m/s2]"),
-    ("aroll", "roll acceleration imposed by the rail [rad/s2]"),
-    ("az", "vertical acceleration imposed by the rail [m/s2]"),
-)
+# The descriptions of the variables, keyed by the kernel's names (fmus.vehicle.matrices), whose
+# order they take: a name the kernel renames fails here, not in a host.
+_INPUT_TEXT = {
+    "y": "lateral displacement imposed by the rail [m]",
+    "roll": "roll angle imposed by the rail [rad]",
+    "z": "vertical displacement imposed by the rail, positive up [m]",
+    "vy": "lateral velocity imposed by the rail [m/s]",
+    "vroll": "roll rate imposed by the rail [rad/s]",
+    "vz": "vertical velocity imposed by the rail [m/s]",
+    "ay": "lateral acceleration imposed by the rail [m/s2]",
+    "aroll": "roll acceleration imposed by the rail [rad/s2]",
+    "az": "vertical acceleration imposed by the rail [m/s2]",
+}
+#: (suffix, meaning) in the order displacement, velocity, acceleration × (y, θ, z)
+_INPUTS = tuple((name, _INPUT_TEXT[name]) for name in WHEELSET_MOTION_NAMES)
 
-_FORCES = (
-    ("Fy", "lateral force on the rail, along +y, including the wheelset's inertia [N]"),
-    ("Mx", "moment on the rail about +x, including the wheelset's inertia [N m]"),
-    ("Fz", "wheel load on the rail, positive down, including the wheelset's inertia [N]"),
-)
-_FORCES_S = (
-    ("Fy_s", "lateral force on the rail, along +y, without the wheelset's inertia [N]"),
-    ("Mx_s", "moment on the rail about +x, without the wheelset's inertia [N m]"),
-    ("Fz_s", "wheel load on the rail, positive down, without the wheelset's inertia [N]"),
-)
+_FORCE_TEXT = {  # (meaning, unit)
+    "Fy": ("lateral force on the rail, along +y", "N"),
+    "Mx": ("moment on the rail about +x", "N m"),
+    "Fz": ("wheel load on the rail, positive down", "N"),
+}
+_FORCES = tuple((f, f"{_FORCE_TEXT[f][0]}, including the wheelset's inertia [{_FORCE_TEXT[f][1]}]")
+                for f in WHEEL_FORCE_NAMES)
+_FORCES_S = tuple((f"{f}_s", f"{_FORCE_TEXT[f][0]}, without the wheelset's inertia "
+                   f"[{_FORCE_TEXT[f][1]}]") for f in WHEEL_FORCE_NAMES)
 
-_BODY_MOTIONS = (  # kernel order (y, θ, ψ, z, φ)
-    ("y", "ay", "lateral displacement [m]", "lateral acceleration [m/s2]"),
-    ("roll", "aroll", "roll angle [rad]", "roll acceleration [rad/s2]"),
-    ("yaw", "ayaw", "yaw angle [rad]", "yaw acceleration [rad/s2]"),
-    ("z", "az", "vertical displacement, positive up [m]", "vertical acceleration [m/s2]"),
-    ("pitch", "apitch", "pitch angle (right-hand about +y) [rad]", "pitch acceleration [rad/s2]"),
-)
-_BODIES = (("body", "car body"), ("bogie[1]", "front bogie"), ("bogie[2]", "rear bogie"))
+_BODY_MOTION_TEXT = {  # (displacement meaning, acceleration meaning) by DOF
+    "y": ("lateral displacement [m]", "lateral acceleration [m/s2]"),
+    "roll": ("roll angle [rad]", "roll acceleration [rad/s2]"),
+    "yaw": ("yaw angle [rad]", "yaw acceleration [rad/s2]"),
+    "z": ("vertical displacement, positive up [m]", "vertical acceleration [m/s2]"),
+    "pitch": ("pitch angle (right-hand about +y) [rad]", "pitch acceleration [rad/s2]"),
+}
+#: (displacement, acceleration, their meanings) per body DOF, in kernel order (y, θ, ψ, z, φ)
+_BODY_MOTIONS = tuple((dof, f"a{dof}", *_BODY_MOTION_TEXT[dof]) for dof in BODY_DOF_NAMES)
+_BODY_LABELS = {"body": "car body", "bogie[1]": "front bogie", "bogie[2]": "rear bogie"}
+_BODIES = tuple((body, _BODY_LABELS[body]) for body in BODY_NAMES)
 
 _H_REL_TOL = 1e-9
 _H_DEFAULT = 1e-3
@@ -115,7 +129,7 @@ _H_DEFAULT = 1e-3
 FMI_VERSION = 2
 
 
-def _variables(params: kernel.VehicleParams):
+def _variables(params: VehicleParams):
     """The FMI variables with their start values: ``(variables, input names, output names)``.
 
     The input names are in kernel order (all displacements, then velocities, then accelerations);
@@ -138,8 +152,8 @@ def _variables(params: kernel.VehicleParams):
         for k in range(1, 5)
         for suffix, _ in group
     ]
-    x_pos = -kernel.wheelset_offsets(params)
-    m = kernel.vehicle_matrices(params)
+    x_pos = -params.wheelset_offsets
+    m = vehicle_matrices(params)
     for k in range(1, 5):
         variables.append(Variable(f"wheelset[{k}].x", "output", x_pos[k - 1],
                                   "position along the track [m]", initial="calculated"))
@@ -188,10 +202,10 @@ class Vehicle(TableAccess, Fmi2Slave):
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0,
                                                     step_size=_H_DEFAULT)
         self.life = Lifecycle(start_known=FMI_VERSION == 2)
-        variables, inputs, outputs = _variables(kernel.TRAILER)
+        variables, inputs, outputs = _variables(TRAILER)
         self.table = RealTable(self, variables, fmi=FMI_VERSION)
         t = self.table
-        self._param_names = kernel.VehicleParams.names()
+        self._param_names = VehicleParams.names()
         self._param_idx = t.slice(self._param_names)
         self._speed_i = t.index["speed"]
         self._x0_i = t.index["x0"]
@@ -199,13 +213,13 @@ class Vehicle(TableAccess, Fmi2Slave):
         self._out_idx = t.slice(outputs)
         self._in = np.zeros(self._in_idx.size)
         self._out = np.zeros(self._out_idx.size)
-        n = kernel.N_WHEELSET
+        n = N_WHEELSET
         self._u_w, self._v_w, self._a_w = self._in[:n], self._in[n:2 * n], self._in[2 * n:]
         self._x_w = self._out[0:4]  # wheelset positions, the head of the output buffer
         self._m_idx = t.slice([f"wheelset[{k}].{s}" for k in range(1, 5) for s in ("m", "J")])
         self.model = None
         self._step_size = None  # the last step size found consistent with the model's h
-        self._offsets = kernel.wheelset_offsets(kernel.TRAILER)
+        self._offsets = TRAILER.wheelset_offsets
         # parameters edited in this FMU's description (an SSP component's copy) make the outputs
         # computed from the trailer defaults stale
         self._init_outputs_stale = t.read_start_values(kwargs.get("resources"))
@@ -233,7 +247,7 @@ class Vehicle(TableAccess, Fmi2Slave):
     def _read_parameters(self):
         """Validated :class:`VehicleParams`, speed and x0 from the table (raises naming the parameter)."""
         values = self.table.values
-        params = kernel.VehicleParams(
+        params = VehicleParams(
             **{name: float(v) for name, v in zip(self._param_names, values[self._param_idx])}
         )
         speed = float(values[self._speed_i])
@@ -245,10 +259,10 @@ class Vehicle(TableAccess, Fmi2Slave):
         """Build the kernel at rest under the current inputs and write the outputs at t = 0."""
         params, speed, x0 = self._read_parameters()
         h = self.model.h if self.model is not None else _H_DEFAULT
-        self.model = kernel.VehicleModel(params, h)
+        self.model = VehicleModel(params, h)
         self._step_size = None
         self._speed, self._x0 = speed, x0
-        self._offsets = kernel.wheelset_offsets(params)
+        self._offsets = params.wheelset_offsets
         self.table.values[self._m_idx] = np.tile([params.m_w, params.J_wx], 4)
         self.table.values.take(self._in_idx, out=self._in)
         self.model.reset(self._u_w, self._v_w, self._a_w)

@@ -27,7 +27,7 @@ from fmpy.validation import validate_fmu
 
 from fmus.build import build_vehicle
 from fmus.native import NATIVE_VEHICLE_FMU, build_native_vehicle, compiler_available
-from fmus.vehicle import kernel
+from fmus.vehicle.params import TRACTOR
 
 G = 9.81
 TRAILER_STATIC_LOAD = G * (44000 / 4 + 2400 / 2 + 2400)  # paper Eq. 7, Table 2 trailer
@@ -139,7 +139,7 @@ def assert_same(native, python, names, rtol=1e-10):
 
 
 def tractor(speed=60.0, x0=-30.0):
-    p = kernel.TRACTOR.as_dict()
+    p = TRACTOR.as_dict()
     p.update(speed=speed, x0=x0)
     return p
 

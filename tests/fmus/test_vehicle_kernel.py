@@ -10,8 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from fmus.vehicle import kernel
-from fmus.vehicle.kernel import TRACTOR, TRAILER, VehicleModel, vehicle_matrices
+from fmus.vehicle.kernel import VehicleModel
+from fmus.vehicle.matrices import vehicle_matrices
+from fmus.vehicle.modes import eigen
+from fmus.vehicle.params import TRACTOR, TRAILER
 
 PRESETS = pytest.mark.parametrize("params", [TRACTOR, TRAILER], ids=["tractor", "trailer"])
 
@@ -295,7 +297,7 @@ def test_tractor_frequencies_near_model_spec_estimates():
     give it no pitch stiffness.
     """
     p = TRACTOR
-    modes = kernel.eigen(p)
+    modes = eigen(p)
     two_pi = 2 * math.pi
     ks, kp = 2 * p.k2z, 4 * p.k1z  # per bogie: 2 secondary, 4 primary springs
     k_series = ks * kp / (ks + kp)
@@ -318,7 +320,7 @@ def test_tractor_frequencies_near_model_spec_estimates():
 
 @PRESETS
 def test_modes_are_mass_normalised_and_complete(params):
-    modes = kernel.eigen(params)
+    modes = eigen(params)
     m = vehicle_matrices(params)
     assert len(modes) == 15
     freqs = [mo.frequency_hz for mo in modes]
@@ -392,5 +394,5 @@ def test_state_round_trip_reproduces_the_steps():
 def test_wheelset_offsets_from_the_car_front():
     # L_c/2 − (s + d) for the leading wheelset: 12.3875 − 9.9375 = 2.45 m (Table 2 geometry)
     np.testing.assert_allclose(
-        kernel.wheelset_offsets(TRAILER), [2.45, 4.95, 19.825, 22.325], rtol=1e-12
+        TRAILER.wheelset_offsets, [2.45, 4.95, 19.825, 22.325], rtol=1e-12
     )

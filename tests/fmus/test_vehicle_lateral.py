@@ -25,7 +25,8 @@ import math
 import numpy as np
 import pytest
 
-from fmus.vehicle.kernel import TRACTOR, TRAILER, vehicle_matrices
+from fmus.vehicle.matrices import vehicle_matrices
+from fmus.vehicle.params import TRACTOR, TRAILER
 from fmus.vehicle.tb_vehicle_slave import Vehicle
 
 PRESETS = pytest.mark.parametrize("params", [TRACTOR, TRAILER], ids=["tractor", "trailer"])

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fmus.slave_support import FmiInputError
-from fmus.vehicle import kernel
+from fmus.vehicle.kernel import VehicleModel
+from fmus.vehicle.params import TRACTOR, TRAILER
 from fmus.vehicle.tb_vehicle_slave import Vehicle
 
 # docs/interfaces.md, "Vehicle.fmu": the public names, written out here independently.
@@ -36,7 +37,7 @@ def vr(slave, names):
     return [index[n] for n in names]
 
 
-def started(params=kernel.TRACTOR, speed=50.0, x0=-100.0):
+def started(params=TRACTOR, speed=50.0, x0=-100.0):
     slave = Vehicle(instance_name="t")
     slave.setup_experiment(0.0, None, None)
     slave.enter_initialization_mode()
@@ -79,12 +80,12 @@ def test_variable_names_and_causalities_are_the_public_contract():
 
 def test_parameter_start_values_are_the_trailer():
     slave = Vehicle(instance_name="t")
-    names = list(kernel.TRAILER.as_dict())
-    assert slave.get_real(vr(slave, names)) == list(kernel.TRAILER.as_dict().values())
+    names = list(TRAILER.as_dict())
+    assert slave.get_real(vr(slave, names)) == list(TRAILER.as_dict().values())
 
 
 def test_outputs_at_initialization():
-    p = kernel.TRACTOR
+    p = TRACTOR
     slave = started(p, speed=50.0, x0=-100.0)
     x = slave.get_real(vr(slave, [f"wheelset[{k}].x" for k in range(1, 5)]))
     # front offsets L_c/2 − (±s ± d) from Table 2: 2.45, 4.95, 19.825, 22.325 m
@@ -103,16 +104,16 @@ def test_outputs_follow_parameters_set_during_initialization():
     slave.enter_initialization_mode()
     slave.set_real(vr(slave, ["m_c", "x0"]), [40_000.0, 7.0])
     fz, x1 = slave.get_real(vr(slave, ["wheelset[1].Fz", "wheelset[1].x"]))
-    p = kernel.TRAILER
+    p = TRAILER
     assert fz == pytest.approx(p.g * (40_000.0 / 4 + p.m_t / 2 + p.m_w), rel=1e-12)
     assert x1 == pytest.approx(7.0 - 2.45, rel=1e-12)
 
 
 def test_do_step_equals_the_kernel():
-    p, h, n = kernel.TRACTOR, 1e-3, 200
+    p, h, n = TRACTOR, 1e-3, 200
     speed, x0 = 50.0, -100.0
     slave = started(p, speed, x0)
-    model = kernel.VehicleModel(p, h)
+    model = VehicleModel(p, h)
     inputs = harmonic_inputs(n, h, np.random.default_rng(3))
     vr_in, vr_out = vr(slave, INPUTS), vr(slave, OUTPUTS)
     for i in range(n):
@@ -125,7 +126,7 @@ def test_do_step_equals_the_kernel():
     t = n * h
     for k in range(4):
         assert out[f"wheelset[{k + 1}].x"] == pytest.approx(
-            x0 + speed * t - kernel.wheelset_offsets(p)[k], rel=1e-12
+            x0 + speed * t - p.wheelset_offsets[k], rel=1e-12
         )
         for j, (f, f_s) in enumerate((("Fy", "Fy_s"), ("Mx", "Mx_s"), ("Fz", "Fz_s"))):
             assert out[f"wheelset[{k + 1}].{f}"] == F[3 * k + j]
@@ -141,9 +142,9 @@ def test_do_step_equals_the_kernel():
 
 
 def test_changed_step_size_rebuilds_the_integrator():
-    p = kernel.TRAILER
+    p = TRAILER
     slave = started(p)
-    model = kernel.VehicleModel(p, 1e-3)
+    model = VehicleModel(p, 1e-3)
     inputs = harmonic_inputs(20, 1e-3, np.random.default_rng(5))
     vr_in = vr(slave, INPUTS)
     steps = np.array([1e-3] * 10 + [2.5e-3] * 10)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from fmus.build import build_all
-from fmus.vehicle.kernel import TRAILER, wheelset_offsets
+from fmus.vehicle.params import TRAILER
 from orchestrator import engines
 from orchestrator.cli import main
 from orchestrator.cosim import CosimEngine
@@ -62,7 +62,7 @@ def test_master_drives_fmi3_fmus_through_slave3(fmu3_dir):
             slave.do_step(0.0, 1e-3)
             slave.get(port)
             # x = x0 + v t - (offset of wheelset 1 behind the car's front end)
-            offset = wheelset_offsets(TRAILER)[0]
+            offset = TRAILER.wheelset_offsets[0]
             np.testing.assert_allclose(port.values[0], 10.0 + 50.0 * 1e-3 - offset, atol=1e-12)
             assert port.values[1] > 1e5  # the static wheel load, ~143 kN
         finally:

@@ -122,7 +122,8 @@ def test_load_transfer_by_the_lever_rule():
 
 def test_static_train_has_zero_indices():
     """A car at rest on a level rigid track (the vehicle kernel's own static loads)."""
-    from fmus.vehicle.kernel import VehicleModel, VehicleParams
+    from fmus.vehicle.kernel import VehicleModel
+    from fmus.vehicle.params import VehicleParams
     from orchestrator.study import load_study
 
     study = load_study(None, {"train.cars": ["trailer"]})

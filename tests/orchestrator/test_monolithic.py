@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from fmus.bridge.kernel import BridgeKernel, BridgeParams
-from fmus.vehicle.kernel import DOF_NAMES, VehicleModel, VehicleParams
+from fmus.vehicle.kernel import VehicleModel
+from fmus.vehicle.matrices import DOF_NAMES
+from fmus.vehicle.params import VehicleParams
 from orchestrator.layout import time_grid, train_layout
 from orchestrator.monolithic import MonolithicEngine
 from orchestrator.study import load_study
