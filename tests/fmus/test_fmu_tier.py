@@ -240,11 +240,19 @@ def test_fmus_are_self_contained(fmus_dir, tmp_path):
 
 
 def test_two_fmus_bundle_private_packages(fmus_dir):
+    from fmus.build import HERE
+
     for name, lib in (("Vehicle.fmu", "tb_vehicle_lib"), ("Bridge.fmu", "tb_bridge_lib")):
         with zipfile.ZipFile(fmus_dir / name) as z:
             names = z.namelist()
         assert f"resources/{lib}/newmark.py" in names
         assert not any(n.startswith("resources/fmus/") for n in names)
+        # every kernel module of fmus/<kernel>/ travels with the FMU (params, matrices, solvers…)
+        kernel = lib[3:-4]
+        modules = [m.name for m in (HERE / kernel).glob("*.py") if m.name != f"tb_{kernel}_slave.py"]
+        assert len(modules) >= 4
+        for module in modules:
+            assert f"resources/{lib}/{kernel}/{module}" in names
 
 
 #: The raised-wheelset case of the host tests: the trailer (the FMU's start values) at 40 m/s with
