@@ -194,6 +194,26 @@ class SpanModel:
         return shares / shares.sum(axis=0)
 
 
+def n_non_axial_modes(n_elements: int) -> int:
+    """Number of non-axial natural modes of a span of ``n_elements`` elements.
+
+    The section is doubly symmetric with the shear centre at the centroid, so the axial DOFs ``u``
+    decouple from the others: a span has one non-axial mode per free DOF other than ``u``, i.e.
+    ``5 (n_elements + 1)`` minus the non-axial support conditions (3 at each end): ``5 n − 1``.
+
+    Parameters
+    ----------
+    n_elements : int
+        Elements per span (>= 1).
+
+    Returns
+    -------
+    int
+    """
+    held = sum(1 for d in START_SUPPORT + END_SUPPORT if d != U)
+    return (len(NODE_DOFS) - 1) * (n_elements + 1) - held
+
+
 def assemble_span(section: Section, length: float, n_elements: int) -> SpanModel:
     """Assemble one span of ``n_elements`` equal elements with the supports of the paper.
 

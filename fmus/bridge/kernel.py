@@ -38,7 +38,7 @@ import numpy as np
 
 from ..linalg import block_diag, eigh_generalized
 from ..newmark import NewmarkCoefficients
-from .beam import MODE_KINDS, Section, SpanModel, assemble_span
+from .beam import MODE_KINDS, Section, SpanModel, assemble_span, n_non_axial_modes
 from .solvers import FullSolver, ModalSolver, Placement, SpanSolver
 
 logger = logging.getLogger(__name__)
@@ -120,7 +120,8 @@ class BridgeParams:
         (paper Eq. 12e: 2.3 m).
     n_modes : int
         Modes per span in modal superposition (lowest frequencies first, axial modes left
-        out because no contact loads them); 0 selects the full finite-element model. The
+        out because no contact loads them), at most the ``5 n_elements − 1`` non-axial modes of
+        a span (:func:`.beam.n_non_axial_modes`); 0 selects the full finite-element model. The
         default, 32 (modes up to 443 Hz), agrees with full FE on an 8-car passage with
         contact masses to 0.01 % of the peak mid-span deflection and 0.7–2.8 % of the peak
         mid-span acceleration (measured, ``fmus/bridge/README.md``).
@@ -168,6 +169,10 @@ class BridgeParams:
             if not float(getattr(self, name)) > 0:
                 fail(name, "positive")
             object.__setattr__(self, name, float(getattr(self, name)))
+        most = n_non_axial_modes(self.n_elements)
+        if self.n_modes > most:
+            fail("n_modes", f"at most {most} (the non-axial modes of a span with "
+                            f"n_elements={self.n_elements})")
         if not 0 <= self.damping_ratio < 1:
             fail("damping_ratio", "in [0, 1)")
         for name in ("damping_ratio", "e", "h4"):

@@ -147,22 +147,22 @@ class ModalSolver(SpanSolver):
         Modes kept (lowest first, axial modes left out: no contact loads them).
     n_spans : int
     n_elements : int
-        Beam elements per span, for the message when ``n_modes`` is too large.
+        Beam elements per span, for the message if the span has fewer modes.
 
     Raises
     ------
-    ValueError
-        If ``n_modes`` exceeds the number of non-axial modes of the span.
+    RuntimeError
+        If the span has fewer than ``n_modes`` non-axial modes (``BridgeParams`` admits no such
+        ``n_modes``; this guards the count of :func:`.beam.n_non_axial_modes`).
     """
 
     def __init__(self, omega2, vectors, frequencies_hz, kinds, alpha, beta, n_modes, n_spans,
                  n_elements):
         keep = np.flatnonzero(np.array([k != "axial" for k in kinds]))
-        if n_modes > keep.size:
-            raise ValueError(
-                f"n_modes must be at most {keep.size} (the non-axial modes of a span with "
-                f"n_elements={n_elements}), got {n_modes}"
-            )
+        if n_modes > keep.size:  # BridgeParams admits at most beam.n_non_axial_modes
+            raise RuntimeError(
+                f"the span (n_elements={n_elements}) has {keep.size} non-axial modes, fewer "
+                f"than n_modes = {n_modes}")
         keep = keep[:n_modes]
         om2 = omega2[keep]
         self._m_diag = np.ones(keep.size)

@@ -330,9 +330,22 @@ def test_bad_parameters_are_named(kwargs, message):
         BridgeParams(**kwargs)
 
 
+@pytest.mark.parametrize("n_elements", [2, 3, 7, 20])
+def test_n_modes_bound_is_the_counted_non_axial_modes(n_elements):
+    # Count the families of the full FE eigen-analysis: BridgeParams' closed-form bound 5n − 1
+    # (beam.n_non_axial_modes) must be exactly the number of non-axial modes found.
+    kinds = BridgeKernel(BridgeParams(n_elements=n_elements, n_modes=0), n_contacts=1).modes().kinds
+    counted = sum(1 for k in kinds if k != "axial")
+    assert counted == 5 * n_elements - 1
+    BridgeKernel(BridgeParams(n_elements=n_elements, n_modes=counted), n_contacts=1)
+    with pytest.raises(ValueError, match=rf"n_modes must be at most {counted} \(the non-axial modes "
+                                         rf"of a span with n_elements={n_elements}\), got {counted + 1}"):
+        BridgeParams(n_elements=n_elements, n_modes=counted + 1)
+
+
 def test_too_many_modes_and_bad_positions_are_rejected():
-    with pytest.raises(ValueError, match="n_modes must be at most"):
-        BridgeKernel(BridgeParams(n_modes=500), n_contacts=1)
+    with pytest.raises(ValueError, match="n_modes must be at most 99"):
+        BridgeParams(n_modes=500)
     k = BridgeKernel(BridgeParams(), n_contacts=2)
     with pytest.raises(ValueError, match="contact position x must be finite"):
         k.set_contacts(np.array([1.0, np.inf]))
