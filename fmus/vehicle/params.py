@@ -4,7 +4,7 @@ The car (Yu, Mao, Guo & Guo 2016, Section 2.1.2, Table 2) is a car body and two 
 wheelsets (``docs/model.md``). :class:`VehicleParams` holds its masses, inertias, suspension
 constants and geometry in SI units, under the FMI parameter names of ``Vehicle.fmu``, and checks
 them when built; :data:`TRACTOR` and :data:`TRAILER` are the paper's two cars (:data:`PRESETS` by
-name). :attr:`VehicleParams.wheelset_offsets` is where the wheelsets sit under the car, the one
+name). :meth:`VehicleParams.wheelset_offsets` is where the wheelsets sit under the car, the one
 definition a train layout is built from.
 """
 
@@ -142,17 +142,23 @@ class VehicleParams:
         """``{name: value}`` in field order."""
         return {f.name: float(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
-    @property
-    def wheelset_offsets(self) -> np.ndarray:
-        """Distance of each wheelset behind the car's front end [m], shape (4,).
+    def wheelset_offsets(self, car_front: float = 0.0) -> np.ndarray:
+        """Distance of each wheelset behind the front of the train [m], shape (4,).
 
-        Wheelsets are numbered 1..4 from the front. The front end is ``L_c/2`` ahead of the body
-        centre; wheelset ``k`` sits at ``x_k = s + d, s − d, −s + d, −s − d`` from it, so the
-        offsets are ``L_c/2 − x_k``. A contact of a train is at its car front's position minus
-        this offset.
+        Wheelsets are numbered 1..4 from the front. The car's front end is ``L_c/2`` ahead of its
+        body centre, and wheelset ``k`` sits ``x_k = s + d, s − d, −s + d, −s − d`` ahead of the
+        centre, so the offsets are ``(car_front + L_c/2) − x_k``: with ``car_front = 0`` (the
+        default) the distances behind the car's own front end. The one definition of where the
+        wheelsets are: the FMU's wheelset positions and a train layout both come from it (a
+        wheelset is at its train front's position minus its offset).
+
+        Parameters
+        ----------
+        car_front : float
+            Distance of this car's front end behind the front of the train [m].
         """
         x = np.array([self.s + self.d, self.s - self.d, -self.s + self.d, -self.s - self.d])
-        return 0.5 * self.L_c - x
+        return (car_front + 0.5 * self.L_c) - x
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

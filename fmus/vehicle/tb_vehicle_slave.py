@@ -152,7 +152,7 @@ def _variables(params: VehicleParams):
         for k in range(1, 5)
         for suffix, _ in group
     ]
-    x_pos = -params.wheelset_offsets
+    x_pos = -params.wheelset_offsets()
     m = vehicle_matrices(params)
     for k in range(1, 5):
         variables.append(Variable(f"wheelset[{k}].x", "output", x_pos[k - 1],
@@ -219,7 +219,7 @@ class Vehicle(TableAccess, Fmi2Slave):
         self._m_idx = t.slice([f"wheelset[{k}].{s}" for k in range(1, 5) for s in ("m", "J")])
         self.model = None
         self._step_size = None  # the last step size found consistent with the model's h
-        self._offsets = TRAILER.wheelset_offsets
+        self._offsets = TRAILER.wheelset_offsets()
         # parameters edited in this FMU's description (an SSP component's copy) make the outputs
         # computed from the trailer defaults stale
         self._init_outputs_stale = t.read_start_values(kwargs.get("resources"))
@@ -262,7 +262,7 @@ class Vehicle(TableAccess, Fmi2Slave):
         self.model = VehicleModel(params, h)
         self._step_size = None
         self._speed, self._x0 = speed, x0
-        self._offsets = params.wheelset_offsets
+        self._offsets = params.wheelset_offsets()
         self.table.values[self._m_idx] = np.tile([params.m_w, params.J_wx], 4)
         self.table.values.take(self._in_idx, out=self._in)
         self.model.reset(self._u_w, self._v_w, self._a_w)

@@ -66,10 +66,21 @@ def test_wheelset_offsets_by_hand():
     # Table 2: s = 17.375/2, d = 1.25, L_c = 24.775 m; the front wheelset is L_c/2 − (s + d)
     # behind the car's front end, the rear one L_c/2 + s + d.
     s, d, half = 17.375 / 2, 1.25, 24.775 / 2
-    np.testing.assert_allclose(TRACTOR.wheelset_offsets,
+    np.testing.assert_allclose(TRACTOR.wheelset_offsets(),
                                [half - s - d, half - s + d, half + s - d, half + s + d],
                                rtol=1e-12)
     longer = TRACTOR.replace(L_c=30.0)
     assert isinstance(longer, VehicleParams)
-    np.testing.assert_allclose(longer.wheelset_offsets - TRACTOR.wheelset_offsets,
+    np.testing.assert_allclose(longer.wheelset_offsets() - TRACTOR.wheelset_offsets(),
                                (30.0 - 24.775) / 2, rtol=1e-12)
+
+
+def test_wheelset_offsets_behind_the_train_front():
+    # The third car of a train of 24.775 m cars: its front is 2 × 24.775 m behind the train's.
+    front = 2 * 24.775
+    np.testing.assert_allclose(TRACTOR.wheelset_offsets(front), front + TRACTOR.wheelset_offsets(),
+                               rtol=1e-15)
+    # evaluated as (front + L_c/2) − x_k, the centre first: the sum a train layout forms
+    s, d = TRACTOR.s, TRACTOR.d
+    by_centre = (front + 0.5 * TRACTOR.L_c) + np.array([-s - d, -s + d, s - d, s + d])
+    assert np.array_equal(TRACTOR.wheelset_offsets(front), by_centre)

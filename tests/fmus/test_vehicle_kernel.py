@@ -394,5 +394,5 @@ def test_state_round_trip_reproduces_the_steps():
 def test_wheelset_offsets_from_the_car_front():
     # L_c/2 − (s + d) for the leading wheelset: 12.3875 − 9.9375 = 2.45 m (Table 2 geometry)
     np.testing.assert_allclose(
-        TRAILER.wheelset_offsets, [2.45, 4.95, 19.825, 22.325], rtol=1e-12
+        TRAILER.wheelset_offsets(), [2.45, 4.95, 19.825, 22.325], rtol=1e-12
     )

@@ -126,7 +126,7 @@ def test_do_step_equals_the_kernel():
     t = n * h
     for k in range(4):
         assert out[f"wheelset[{k + 1}].x"] == pytest.approx(
-            x0 + speed * t - p.wheelset_offsets[k], rel=1e-12
+            x0 + speed * t - p.wheelset_offsets()[k], rel=1e-12
         )
         for j, (f, f_s) in enumerate((("Fy", "Fy_s"), ("Mx", "Mx_s"), ("Fz", "Fz_s"))):
             assert out[f"wheelset[{k + 1}].{f}"] == F[3 * k + j]

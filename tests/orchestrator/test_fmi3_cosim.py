@@ -62,7 +62,7 @@ def test_master_drives_fmi3_fmus_through_slave3(fmu3_dir):
             slave.do_step(0.0, 1e-3)
             slave.get(port)
             # x = x0 + v t - (offset of wheelset 1 behind the car's front end)
-            offset = TRAILER.wheelset_offsets[0]
+            offset = TRAILER.wheelset_offsets()[0]
             np.testing.assert_allclose(port.values[0], 10.0 + 50.0 * 1e-3 - offset, atol=1e-12)
             assert port.values[1] > 1e5  # the static wheel load, ~143 kN
         finally:
