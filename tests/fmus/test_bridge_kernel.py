@@ -7,7 +7,7 @@ beam theory, Frýba's moving-force solution, Rayleigh's quotient), not from the 
 import numpy as np
 import pytest
 
-from fmus.bridge.kernel import BridgeKernel, BridgeParams
+from fmus.bridge.kernel import OFF_BRIDGE_X, BridgeKernel, BridgeParams
 
 P0 = BridgeParams()  # Table 1 of the paper
 L = P0.span_length
@@ -124,9 +124,10 @@ def test_contact_off_the_bridge_is_rigid_ground():
     for r in rows:
         assert not r[:2].any()
         assert r[2].any()
-    k.set_contacts(np.array([-0.5, 3 * L + 0.5, -100.0]))
+    k.set_contacts(np.array([-0.5, 3 * L + 0.5, OFF_BRIDGE_X]))
     k.step(np.full(3, 1e4), np.full(3, 1e4), np.full(3, 1e5), np.full(3, 2e3), np.full(3, 1e3))
     assert not k.get_state().any()
+    assert not k.contact_motion().any()
 
 
 def test_contact_motion_is_feedthrough_of_positions():
@@ -329,9 +330,22 @@ def test_bad_parameters_are_named(kwargs, message):
         BridgeParams(**kwargs)
 
 
+@pytest.mark.parametrize("n_elements", [2, 3, 7, 20])
+def test_n_modes_bound_is_the_counted_non_axial_modes(n_elements):
+    # Count the families of the full FE eigen-analysis: BridgeParams' closed-form bound 5n − 1
+    # (beam.n_non_axial_modes) must be exactly the number of non-axial modes found.
+    kinds = BridgeKernel(BridgeParams(n_elements=n_elements, n_modes=0), n_contacts=1).modes().kinds
+    counted = sum(1 for k in kinds if k != "axial")
+    assert counted == 5 * n_elements - 1
+    BridgeKernel(BridgeParams(n_elements=n_elements, n_modes=counted), n_contacts=1)
+    with pytest.raises(ValueError, match=rf"n_modes must be at most {counted} \(the non-axial modes "
+                                         rf"of a span with n_elements={n_elements}\), got {counted + 1}"):
+        BridgeParams(n_elements=n_elements, n_modes=counted + 1)
+
+
 def test_too_many_modes_and_bad_positions_are_rejected():
-    with pytest.raises(ValueError, match="n_modes must be at most"):
-        BridgeKernel(BridgeParams(n_modes=500), n_contacts=1)
+    with pytest.raises(ValueError, match="n_modes must be at most 99"):
+        BridgeParams(n_modes=500)
     k = BridgeKernel(BridgeParams(), n_contacts=2)
     with pytest.raises(ValueError, match="contact position x must be finite"):
         k.set_contacts(np.array([1.0, np.inf]))
