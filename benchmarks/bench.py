@@ -61,11 +61,11 @@ logger = logging.getLogger("benchmarks")
 
 
 def _cosim_system(fmu_dir, vehicle_fmu="python"):
-    from orchestrator.algorithms import make_algorithm
-    from orchestrator.cosim import CosimEngine
-    from orchestrator.interface import WheelRailInterface
-    from orchestrator.observers import Recorder
-    from orchestrator.study import load_study
+    from orchestrator.coupling.algorithms import make_algorithm
+    from orchestrator.engines.cosim import CosimEngine
+    from orchestrator.coupling.interface import WheelRailInterface
+    from orchestrator.coupling.observers import Recorder
+    from orchestrator.config.study import load_study
 
     study = load_study(overrides={"track.irregularity": "none", "engine.vehicle_fmu": vehicle_fmu})
     engine = CosimEngine(study, fmu_dir=fmu_dir)
@@ -144,17 +144,17 @@ _STOCHASTIC_CHANNEL = "bridge.span1.mid.az"
 
 
 def _default_stochastic_study():
-    from orchestrator.stochastic import DEFAULT_CHANNELS
-    from orchestrator.study import load_study
+    from orchestrator.analysis.stochastic import DEFAULT_CHANNELS
+    from orchestrator.config.study import load_study
 
     return load_study(overrides={"output.channels": list(DEFAULT_CHANNELS)})
 
 
 def gpdee_fraction(fmu_dir=None, n_points: int = 300, n_runs: int = 3) -> dict:
     """GPDEE time of one channel ÷ the deterministic runs' time (see the module docstring)."""
-    from orchestrator.interface import irregularity_model
-    from orchestrator.layout import time_grid
-    from orchestrator.stochastic import TrainBridgeFactory
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.coupling.layout import time_grid
+    from orchestrator.analysis.stochastic import TrainBridgeFactory
     from pdem.gpdee import solve
     from pdem.points import point_set
 
@@ -192,8 +192,8 @@ def gpdee_fraction(fmu_dir=None, n_points: int = 300, n_runs: int = 3) -> dict:
 
 def speedup_2_workers(fmu_dir=None, n_samples: int = 8) -> dict:
     """Wall time with 1 worker ÷ with 2 on ``n_samples`` co-simulation samples."""
-    from orchestrator.interface import irregularity_model
-    from orchestrator.stochastic import DEFAULT_CHANNELS, TrainBridgeFactory
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.analysis.stochastic import DEFAULT_CHANNELS, TrainBridgeFactory
     from pdem.points import point_set
     from pdem.study import DriverConfig, run_samples
 
@@ -216,8 +216,8 @@ def speedup_2_workers(fmu_dir=None, n_samples: int = 8) -> dict:
 def speedup_2_workers_32(fmu_dir=None, n_samples: int = 32) -> dict:
     """Wall time with 1 worker ÷ with a 2-process :class:`~pdem.study.WorkerPool` on
     ``n_samples`` co-simulation samples, pool start-up included."""
-    from orchestrator.interface import irregularity_model
-    from orchestrator.stochastic import DEFAULT_CHANNELS, TrainBridgeFactory
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.analysis.stochastic import DEFAULT_CHANNELS, TrainBridgeFactory
     from pdem.points import point_set
     from pdem.study import DriverConfig, WorkerPool, run_samples
 
@@ -230,7 +230,7 @@ def speedup_2_workers_32(fmu_dir=None, n_samples: int = 32) -> dict:
     serial = time.perf_counter() - t0
     report.raise_for_failures()
     t0 = time.perf_counter()
-    with WorkerPool(2, preload=("orchestrator.stochastic",)) as pool:
+    with WorkerPool(2, preload=("orchestrator.analysis.stochastic",)) as pool:
         report = run_samples(factory, points, range(n_samples), lambda i, out: None,
                              DriverConfig(pool=pool, progress=False))
     pooled = time.perf_counter() - t0
@@ -251,9 +251,9 @@ def monolithic_us_per_step(fmu_dir=None, batch: int = 300,
     included."""
     import numpy as np
 
-    from orchestrator.interface import irregularity_model
-    from orchestrator.monolithic import MonolithicEngine
-    from orchestrator.study import load_study
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.engines.monolithic import MonolithicEngine
+    from orchestrator.config.study import load_study
 
     study = load_study()
     model = irregularity_model(study)
@@ -278,8 +278,8 @@ def pem_seconds(fmu_dir=None) -> dict:
     four default channels, file written), target ≤ 120 s on 2 cores."""
     import tempfile
 
-    from orchestrator.pem import run_pem
-    from orchestrator.study import load_study
+    from orchestrator.analysis.pem import run_pem
+    from orchestrator.config.study import load_study
 
     study = load_study()
     with tempfile.TemporaryDirectory() as tmp:

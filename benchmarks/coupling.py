@@ -5,7 +5,7 @@ Run::
     python benchmarks/coupling.py [--fmu-dir DIR] [--json coupling.json]
 
 For the default study (8 ICE-3 cars at 240 km/h over three 32 m spans, the bridge in its default
-modal basis), each coupling algorithm of :data:`orchestrator.algorithms.ALGORITHMS` runs the same
+modal basis), each coupling algorithm of :data:`orchestrator.coupling.algorithms.ALGORITHMS` runs the same
 passage as the monolithic engine, which solves the coupled equations exactly every step. Reported:
 the largest difference over the passage in % of the monolithic peak, for the span-1 mid-span
 deflection and acceleration and the car-1 body acceleration, on a smooth rail and with one
@@ -23,10 +23,10 @@ import sys
 
 import numpy as np
 
-from orchestrator.cosim import CosimEngine
-from orchestrator.interface import irregularity_sample
-from orchestrator.monolithic import MonolithicEngine
-from orchestrator.study import load_study
+from orchestrator.engines.cosim import CosimEngine
+from orchestrator.coupling.interface import irregularity_sample
+from orchestrator.engines.monolithic import MonolithicEngine
+from orchestrator.config.study import load_study
 
 logger = logging.getLogger(__name__)
 

@@ -118,10 +118,10 @@ MUTATIONS = (
              "        ge = np.floor(u)\n",
              "        ge = np.floor(u) - 1\n", BRIDGE_TESTS),
     Mutation("irregularity-inertia-z-sign", "co-simulation: sign of the wheelset inertia of the "
-             "vertical profile in the loads handed to the bridge", "orchestrator/interface.py",
+             "vertical profile in the loads handed to the bridge", "orchestrator/coupling/interface.py",
              "loads[:, 2] = m * motion[:, 8]", "loads[:, 2] = -m * motion[:, 8]", ENGINE_TESTS),
     Mutation("irregularity-inertia-y-sign", "co-simulation: sign of the wheelset inertia of the "
-             "alignment in the loads handed to the bridge", "orchestrator/interface.py",
+             "alignment in the loads handed to the bridge", "orchestrator/coupling/interface.py",
              "loads[:, 0] = -m * motion[:, 6]", "loads[:, 0] = m * motion[:, 6]", ENGINE_TESTS),
     Mutation("superbee-plateau", "superbee's plateau min(2r, 1) raised to 1.5",
              "pdem/gpdee.py",

@@ -140,10 +140,10 @@ def main(argv=None) -> int:
             print(f"wrote {path}")
         return 0
 
-    from orchestrator.figures import plot_stochastic
-    from orchestrator.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
-    from orchestrator.study import load_study
-    from orchestrator.sweep import run_sweep
+    from orchestrator.report.figures import plot_stochastic
+    from orchestrator.analysis.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
+    from orchestrator.config.study import load_study
+    from orchestrator.analysis.sweep import run_sweep
 
     res = Path(args.results)
     figs = Path(args.figures)
@@ -228,8 +228,8 @@ def replot_sweeps(figs: Path, numbers: Path) -> list[Path]:
 
     Fig. 8 needs the densities of the study files and is not redrawn.
     """
-    from orchestrator.study import load_study
-    from orchestrator.sweep import plot_sweep
+    from orchestrator.config.study import load_study
+    from orchestrator.analysis.sweep import plot_sweep
 
     summaries = {p.stem: json.loads(p.read_text()) for p in sorted(figs.glob("sweep_*.json"))}
     if numbers.is_file():

@@ -73,7 +73,7 @@ def _complete(path: Path) -> bool:
 def pem_convergence(study, res: Path) -> dict:
     """Max std deviation from the reference PEM run (:data:`REFERENCE`), per spacing and N,
     as a fraction of the reference's peak; and each run's wall time (if computed here)."""
-    from orchestrator.pem import run_pem
+    from orchestrator.analysis.pem import run_pem
 
     out: dict = {"runs": {}}
     for spacing, ns in PEM_RUNS.items():
@@ -134,7 +134,7 @@ def maxima_quantiles(pdem_path: Path, mcs: dict, n_boot: int = 1000) -> dict:
 def density_l1(pdem_path: Path, mcs: dict, n_slices: int = 4) -> dict:
     """L1 distance ``∫ |p_GPDEE − p_hist| dx`` at the Figs. 4–6 slice instants, and the same for
     two halves of the MCS (its own noise)."""
-    from orchestrator.figures import slice_positions
+    from orchestrator.report.figures import slice_positions
 
     out: dict = {}
     with h5py.File(pdem_path, "r") as fp:
@@ -185,10 +185,10 @@ def gaussian_mcs(rf, res: Path, n_samples: int, seed: int = 0, n_check: int = 8)
         ``slices`` (channel → (n_samples, n_slices)) at ``slice_steps`` (the Figs. 4–6 slice
         instants on the pdf decimation grid), ``seconds``, ``check``.
     """
-    from orchestrator.figures import slice_positions
-    from orchestrator.interface import irregularity_model
-    from orchestrator.monolithic import MonolithicEngine
-    from orchestrator.pem import pem_moments
+    from orchestrator.report.figures import slice_positions
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.engines.monolithic import MonolithicEngine
+    from orchestrator.analysis.pem import pem_moments
     from pdem.points import mc_points
 
     t0 = time.perf_counter()
@@ -248,9 +248,9 @@ def point_convergence(shf, rf, res: Path, pem: Path, m: int, common, settings,
     runs, reused from ``res``), and the random-function points with ``N = (n − 1)/2``
     wavenumbers (the M = n points superposed on that N's PEM responses; n = m: the engine run
     of the target study)."""
-    from orchestrator.interface import irregularity_model
-    from orchestrator.pem import pem_moments
-    from orchestrator.stochastic import compare_results, run_mcs, run_pdem
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.analysis.pem import pem_moments
+    from orchestrator.analysis.stochastic import compare_results, run_mcs, run_pdem
 
     conv: dict = {"mc": {}, "shf-gp": {}, "shf-sobol": {}, "random-function": {}}
     for n in sizes:
@@ -302,8 +302,8 @@ def permutation_spread(rf, n_seeds: int = 20, n_mcs: int = 5000, seed: int = 0) 
     dict
         ``seeds`` and ``mc301``: run → channel → relative quantile errors (3,).
     """
-    from orchestrator.interface import irregularity_model
-    from orchestrator.pem import pem_moments
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.analysis.pem import pem_moments
     from pdem.points import mc_points
     from pdem.random_function import PERMUTATION_SEED, RandomFunctionModel
 
@@ -350,8 +350,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
-    from orchestrator.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
-    from orchestrator.study import load_study
+    from orchestrator.analysis.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
+    from orchestrator.config.study import load_study
 
     res, figs = Path(args.results), Path(args.figures)
     res.mkdir(parents=True, exist_ok=True)

@@ -41,7 +41,7 @@ CHANNELS_4 = "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,car1.body.z"
 
 def _child(argv: list[str]) -> int:
     """Run one ``trainbridge`` command here and print its measurements as JSON."""
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     t0 = time.perf_counter()
     code = main(argv)

@@ -32,13 +32,13 @@ def test_api_examples_run(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("target", [
-    "orchestrator.study:load_study", "orchestrator.engines:make_engine",
-    "orchestrator.interface:irregularity_sample", "orchestrator.runner:run_once",
-    "orchestrator.stochastic:run_pdem", "orchestrator.stochastic:run_mcs",
-    "orchestrator.stochastic:compare_results", "orchestrator.indices:compute_indices",
-    "orchestrator.results:read_result", "orchestrator.export:read_export",
-    "orchestrator.export:result_info", "orchestrator.export:export_csv",
-    "orchestrator.export:export_mat", "orchestrator.figures:plot_stochastic"])
+    "orchestrator.config.study:load_study", "orchestrator.engines.registry:make_engine",
+    "orchestrator.coupling.interface:irregularity_sample", "orchestrator.cli.runner:run_once",
+    "orchestrator.analysis.stochastic:run_pdem", "orchestrator.analysis.stochastic:run_mcs",
+    "orchestrator.analysis.stochastic:compare_results", "orchestrator.analysis.indices:compute_indices",
+    "orchestrator.io.results:read_result", "orchestrator.io.export:read_export",
+    "orchestrator.io.export:result_info", "orchestrator.io.export:export_csv",
+    "orchestrator.io.export:export_mat", "orchestrator.report.figures:plot_stochastic"])
 def test_entry_points_are_annotated(target):
     import importlib
 
@@ -59,4 +59,5 @@ def test_py_typed_is_package_data():
     for pkg in (orchestrator, pdem):
         assert (Path(pkg.__file__).parent / "py.typed").is_file()
     text = (DOC.parents[1] / "pyproject.toml").read_text()
-    assert '"orchestrator" = ["*.toml", "py.typed"]' in text and '"pdem" = ["py.typed"]' in text
+    assert '"orchestrator" = ["py.typed"]' in text and '"pdem" = ["py.typed"]' in text
+    assert '"orchestrator.config" = ["*.toml"]' in text     # default_study.toml beside study.py

@@ -38,7 +38,7 @@ def test_source_tree_keeps_the_layers():
 
 @pytest.mark.parametrize("module, line, broken", [
     ("pdem/gpdee.py", "from fmus.newmark import Newmark", "pdem never imports fmus"),
-    ("fmus/newmark.py", "import orchestrator.study", "pdem and fmus never import orchestrator"),
+    ("fmus/newmark.py", "import orchestrator.config.study", "pdem and fmus never import orchestrator"),
 ])
 def test_a_planted_import_inside_a_function_breaks_a_contract(tmp_path, module, line, broken):
     for package in PACKAGES:

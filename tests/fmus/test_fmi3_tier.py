@@ -18,7 +18,7 @@ from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
 from fmus.build import build_all, fmi3_adapter_source
-from orchestrator.cli import main
+from orchestrator.cli.main import main
 
 from .test_fmu_tier import harmonic_input, in_process_vehicle
 

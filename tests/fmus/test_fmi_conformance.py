@@ -246,7 +246,7 @@ def test_fmu_starts_from_the_start_values_of_its_own_description(fmus_dir, tmp_p
     start value (FMI 2.0 §2.2.7: the start value is the FMU's initial value)."""
     from fmpy import simulate_fmu
 
-    from orchestrator.ssp import fmu_with_start_values
+    from orchestrator.fmi.ssp import fmu_with_start_values
 
     copy = tmp_path / "Vehicle.fmu"
     copy.write_bytes(fmu_with_start_values(fmus_dir / "Vehicle.fmu", {"speed": 40.0, "x0": 5.0}))

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from fmus.modes import report
-from orchestrator.study import load_study
+from orchestrator.config.study import load_study
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def test_cars_grouped_and_tractor_bounce_near_spec(default_report):
 def test_cli_modes_json_and_table(capsys):
     import json
 
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     assert main(["modes", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)

@@ -110,7 +110,7 @@ class Driver:
     def free(self):
         # fmi2FreeInstance only: unloading a pythonfmu library (FMPy's freeInstance also
         # dlcloses it) while the host interpreter keeps objects it made crashes later calls
-        # (orchestrator/slaves.py does the same).
+        # (orchestrator/fmi/slaves.py does the same).
         self.fmu.fmi2FreeInstance(self.fmu.component)
 
 
@@ -443,7 +443,7 @@ def test_start_values_file_sets_the_parameters_at_instantiate(fmus, outputs, tmp
     """A copy made by ``trainbridge export-ssp`` (tractor parameters, speed and x0 in its
     resources/start_values.json), run with no parameter set by the host, equals the pythonfmu
     Vehicle with the same parameters set by the host; fmi2Reset returns to the file's values."""
-    from orchestrator.ssp import fmu_with_start_values
+    from orchestrator.fmi.ssp import fmu_with_start_values
 
     params = tractor(speed=40.0, x0=5.0)
     copy = tmp_path / "car1.fmu"

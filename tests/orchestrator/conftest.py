@@ -43,9 +43,9 @@ def default_smooth_runs(fmu_dir):
     """The 8-car default case on a smooth rail, once per session: the three coupling algorithms
     of the co-simulation and the monolithic solve (about 30 s on an idle machine, mostly the
     iterative coupling)."""
-    from orchestrator.cosim import CosimEngine
-    from orchestrator.monolithic import MonolithicEngine
-    from orchestrator.study import load_study
+    from orchestrator.engines.cosim import CosimEngine
+    from orchestrator.engines.monolithic import MonolithicEngine
+    from orchestrator.config.study import load_study
 
     study = load_study(overrides=DEFAULT_SMOOTH)
     out = {}

@@ -23,8 +23,8 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator import stochastic
-from orchestrator.cli import main
+from orchestrator.analysis import stochastic
+from orchestrator.cli.main import main
 
 from .test_stochastic import TINY
 

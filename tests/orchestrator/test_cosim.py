@@ -9,12 +9,12 @@ converges to the monolithic solution, so it is the reference here.
 import numpy as np
 import pytest
 
-from orchestrator.algorithms import ConvergenceError, make_algorithm
-from orchestrator.cosim import VEHICLE_OUTPUTS, CosimEngine
-from orchestrator.interface import WheelRailInterface, irregularity_sample
-from orchestrator.observers import Recorder
-from orchestrator.slaves import FmiError, NonFiniteValueError
-from orchestrator.study import load_study
+from orchestrator.coupling.algorithms import ConvergenceError, make_algorithm
+from orchestrator.engines.cosim import VEHICLE_OUTPUTS, CosimEngine
+from orchestrator.coupling.interface import WheelRailInterface, irregularity_sample
+from orchestrator.coupling.observers import Recorder
+from orchestrator.fmi.slaves import FmiError, NonFiniteValueError
+from orchestrator.config.study import load_study
 
 from .conftest import SHORT
 

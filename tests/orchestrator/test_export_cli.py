@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.cli import build_parser, main
+from orchestrator.cli.main import build_parser, main
 
 from .conftest import TINY
 

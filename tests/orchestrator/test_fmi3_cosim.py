@@ -17,11 +17,11 @@ import pytest
 
 from fmus.build import build_all
 from fmus.vehicle.kernel import TRAILER, wheelset_offsets
-from orchestrator import engines
-from orchestrator.cli import main
-from orchestrator.cosim import CosimEngine
-from orchestrator.slaves import FmuArchive, Slave3
-from orchestrator.study import StudyError, load_study
+from orchestrator.engines import registry as engines
+from orchestrator.cli.main import main
+from orchestrator.engines.cosim import CosimEngine
+from orchestrator.fmi.slaves import FmuArchive, Slave3
+from orchestrator.config.study import StudyError, load_study
 
 from .conftest import DEFAULT_SMOOTH, SHORT
 
@@ -157,7 +157,7 @@ def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
 def test_fmi3_errors_are_typed_and_name_the_variable(fmu3_dir):
     """A bad parameter and a wrong communication point: FmiError naming the call and the cause
     (pythonfmu3 reports them as fmi3Fatal); the instance can still be freed, and a new one runs."""
-    from orchestrator.slaves import FmiError
+    from orchestrator.fmi.slaves import FmiError
 
     archive = FmuArchive(fmu3_dir / "Vehicle.fmu")
     try:

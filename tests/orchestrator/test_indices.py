@@ -1,4 +1,4 @@
-"""Running-safety and comfort indices (``orchestrator.indices``) against independent references.
+"""Running-safety and comfort indices (``orchestrator.analysis.indices``) against independent references.
 
 References the code does not compute itself:
 
@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from orchestrator import indices
-from orchestrator.cli import main
+from orchestrator.analysis import indices
+from orchestrator.cli.main import main
 
 from .conftest import TINY
 
@@ -123,7 +123,7 @@ def test_load_transfer_by_the_lever_rule():
 def test_static_train_has_zero_indices():
     """A car at rest on a level rigid track (the vehicle kernel's own static loads)."""
     from fmus.vehicle.kernel import VehicleModel, VehicleParams
-    from orchestrator.study import load_study
+    from orchestrator.config.study import load_study
 
     study = load_study(None, {"train.cars": ["trailer"]})
     car = dict(study.train.cars[0])
@@ -160,7 +160,7 @@ def test_catalogue_and_inputs():
 
 def test_lateral_force_limit_en14363():
     """(ΣY)lim = 10 + P/3 kN with P the static axle load 2 P_0."""
-    from orchestrator.study import load_study
+    from orchestrator.config.study import load_study
 
     study = load_study(None, {"train.cars": ["trailer"]})
     c = study.train.cars[0]
@@ -185,7 +185,7 @@ def test_pdem_writes_indices_with_exceedance(tmp_path):
     assert main(["-q", "pdem", "--config", str(cfg), "--points", "16", "--engine", "monolithic",
                  "--workers", "1", "--precision", "64", "--channels", chans,
                  "--out", str(out)]) == 0
-    from orchestrator.study import load_study
+    from orchestrator.config.study import load_study
 
     car = load_study(cfg).train.cars[0]
     p0 = 0.5 * car["g"] * (car["m_c"] / 4 + car["m_t"] / 2 + car["m_w"])
@@ -221,8 +221,8 @@ def test_pdem_writes_indices_with_exceedance(tmp_path):
 def test_cosim_model_computes_the_indices_like_the_monolithic_one(fmu_dir, tmp_path):
     """The stochastic model computes the indices from either engine's histories; the engines
     agree to 0.2 % of peak (README, ``tests/orchestrator/test_cosim.py``), and so must they."""
-    from orchestrator.stochastic import StochasticSettings, TrainBridgeFactory, _prepare
-    from orchestrator.study import load_study
+    from orchestrator.analysis.stochastic import StochasticSettings, TrainBridgeFactory, _prepare
+    from orchestrator.config.study import load_study
 
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY)

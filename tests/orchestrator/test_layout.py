@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from orchestrator.interface import WheelRailInterface
-from orchestrator.layout import time_grid, train_layout
-from orchestrator.study import load_study
+from orchestrator.coupling.interface import WheelRailInterface
+from orchestrator.coupling.layout import time_grid, train_layout
+from orchestrator.config.study import load_study
 from pdem.irregularity import HarmonicIrregularity
 
 # ICE-3 geometry (Table 2): L_c = 24.775 m, s = 17.375/2 m, d = 1.25 m. Car body centre 12.3875 m

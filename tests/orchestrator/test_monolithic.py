@@ -5,9 +5,9 @@ import pytest
 
 from fmus.bridge.kernel import BridgeKernel, BridgeParams
 from fmus.vehicle.kernel import DOF_NAMES, VehicleModel, VehicleParams
-from orchestrator.layout import time_grid, train_layout
-from orchestrator.monolithic import MonolithicEngine
-from orchestrator.study import load_study
+from orchestrator.coupling.layout import time_grid, train_layout
+from orchestrator.engines.monolithic import MonolithicEngine
+from orchestrator.config.study import load_study
 from pdem.irregularity import TrackIrregularity
 
 
@@ -116,7 +116,7 @@ def test_smooth_rail_deflection_against_moving_forces():
 
 def test_batch_equals_single_runs():
     study = short_study(**{"track.irregularity": "vertical"})
-    from orchestrator.interface import irregularity_model
+    from orchestrator.coupling.interface import irregularity_model
 
     model = irregularity_model(study)
     rng = np.random.default_rng(3)

@@ -21,10 +21,10 @@ for the vertical deflection (margin 3.3).
 
 import numpy as np
 
-from orchestrator.engines import make_engine
-from orchestrator.interface import irregularity_sample
-from orchestrator.monolithic import MonolithicEngine
-from orchestrator.study import load_study
+from orchestrator.engines.registry import make_engine
+from orchestrator.coupling.interface import irregularity_sample
+from orchestrator.engines.monolithic import MonolithicEngine
+from orchestrator.config.study import load_study
 
 from .conftest import DEFAULT_SMOOTH
 

@@ -17,8 +17,8 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.stochastic import DEFAULT_CHANNELS
+from orchestrator.cli.main import main
+from orchestrator.analysis.stochastic import DEFAULT_CHANNELS
 
 from .test_stochastic import TINY
 
@@ -55,8 +55,8 @@ def mcs_file(files):
 
 
 def test_pem_file_layout_and_mean_is_smooth_rail(pem_file, files):
-    from orchestrator.monolithic import MonolithicEngine
-    from orchestrator.study import load_study
+    from orchestrator.engines.monolithic import MonolithicEngine
+    from orchestrator.config.study import load_study
 
     with h5py.File(pem_file, "r") as f:
         assert f.attrs["method"] == "pem" and f.attrs["n_wavenumbers"] == 200
@@ -146,7 +146,7 @@ def test_pem_refusals_exit_2(files, tmp_path, capsys, monkeypatch):
     assert main(["-q", "pem", "--config", str(files / "tiny.toml"), "--wavenumbers", "1",
                  "--out", str(tmp_path / "b.h5")]) == 2
     assert "--wavenumbers" in capsys.readouterr().err
-    from orchestrator.monolithic import MonolithicEngine
+    from orchestrator.engines.monolithic import MonolithicEngine
 
     monkeypatch.setattr(MonolithicEngine, "linear_in_irregularity", False)
     assert main(["-q", "pem", "--config", str(files / "tiny.toml"), "--out",
@@ -179,7 +179,7 @@ def test_compare_refuses_other_study_and_same_method(pem_file, mcs_file, files, 
                                         ("wavenumber_spacing", "cubic"),
                                         ("wavenumbers", 0)])
 def test_bad_representation_settings_are_named(key, value):
-    from orchestrator.study import StudyError, load_study
+    from orchestrator.config.study import StudyError, load_study
 
     with pytest.raises(StudyError, match=f"track.{key}"):
         load_study(overrides={f"track.{key}": value})

@@ -4,8 +4,8 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.results import ResultFileError, ResultWriter, read_result
+from orchestrator.cli.main import main
+from orchestrator.io.results import ResultFileError, ResultWriter, read_result
 
 STUDY = """
 [train]

@@ -28,8 +28,12 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator import engines, results, stochastic
-from orchestrator.cli import main
+from orchestrator.engines import registry as engines
+
+from orchestrator.io import results
+
+from orchestrator.analysis import stochastic
+from orchestrator.cli.main import main
 
 from .conftest import TINY
 
@@ -94,7 +98,7 @@ def tripwires(monkeypatch):
         raise AssertionError("a computation started before the input was refused")
 
     monkeypatch.setattr(stochastic, "run_samples", trip)
-    from orchestrator import runner
+    from orchestrator.cli import runner
 
     monkeypatch.setattr(runner, "make_engine", trip)
     monkeypatch.setattr("fmus.build.build_all", trip)

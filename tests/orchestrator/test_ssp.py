@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 
 from fmus.native import compiler_available
-from orchestrator.cli import main
-from orchestrator.cosim import CosimEngine
-from orchestrator.study import load_study
+from orchestrator.cli.main import main
+from orchestrator.engines.cosim import CosimEngine
+from orchestrator.config.study import load_study
 
 from .conftest import SHORT
 

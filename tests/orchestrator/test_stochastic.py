@@ -19,9 +19,9 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator import stochastic
-from orchestrator.cli import main
-from orchestrator.results import channel_digest
+from orchestrator.analysis import stochastic
+from orchestrator.cli.main import main
+from orchestrator.io.results import channel_digest
 
 from .conftest import TINY
 

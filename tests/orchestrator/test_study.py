@@ -4,8 +4,8 @@ import tomllib
 
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.study import StudyError, dump_toml, load_study
+from orchestrator.cli.main import main
+from orchestrator.config.study import StudyError, dump_toml, load_study
 
 
 def _run_cli(tmp_path, capsys, *args, config_text=None):

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.study import StudyError, load_study
-from orchestrator.sweep import critical_speeds, parse_speeds, run_sweep
+from orchestrator.cli.main import main
+from orchestrator.config.study import StudyError, load_study
+from orchestrator.analysis.sweep import critical_speeds, parse_speeds, run_sweep
 
 SMALL = {"train.cars": ["tractor"], "run.tail": 0.2}
 
@@ -34,8 +34,8 @@ def test_critical_speeds_from_table1():
 
 
 def test_sweep_summary_equals_direct_runs_and_resumes(tmp_path):
-    from orchestrator.interface import irregularity_model
-    from orchestrator.monolithic import MonolithicEngine
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.engines.monolithic import MonolithicEngine
     from pdem.points import gp_points
 
     study = load_study(None, SMALL)
@@ -65,7 +65,7 @@ def test_sweep_summary_equals_direct_runs_and_resumes(tmp_path):
     import h5py
 
     from pdem.gpdee import extreme_value
-    from orchestrator.sweep import SWEEP_INDICES
+    from orchestrator.analysis.sweep import SWEEP_INDICES
 
     with h5py.File(outcome.files["vertical@300"], "r") as f:
         p = f["probabilities"][()]

@@ -1,0 +1,1 @@
+"""The ``trainbridge`` command: argument parsing and thin layers over the library functions."""

@@ -1,0 +1,145 @@
+"""Library functions behind the ``trainbridge`` subcommands of this package.
+
+Each takes keyword arguments and returns what it wrote, so the CLI stays a thin layer and the
+same work can be scripted.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..engines.registry import RunResult, make_engine
+from ..coupling.interface import irregularity_sample
+from ..io.results import check_replaceable, write_run
+from ..config.study import Study, StudyError
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["RunOutcome", "run_once", "build_fmus", "modes_report"]
+
+
+@dataclass
+class RunOutcome:
+    """What :func:`run_once` produced."""
+
+    result: RunResult
+    path: Path
+    figures: list[Path] = field(default_factory=list)
+
+
+def run_once(study: Study, *, out: str | Path, seed: int | None = None,
+             plot_dir: str | Path | None = None,
+             progress: Callable[[int], None] | None = None,
+             fmu_dir: str | Path | None = None, overwrite: bool = False) -> RunOutcome:
+    """One deterministic run of a study (smooth rail or one irregularity sample), written to HDF5.
+
+    Parameters
+    ----------
+    study : Study
+        Its ``engine.name``, ``coupling.name`` and ``track.irregularity`` choose what runs.
+    out : str or Path
+        Result file (``.h5``), replaced if present.
+    seed : int, optional
+        Irregularity sample seed; default ``study.track.seed``.
+    plot_dir : str or Path, optional
+        Also write the time-history figures there.
+    progress : callable, optional
+        ``progress(n_steps_done)`` (co-simulation engine).
+    fmu_dir : str or Path, optional
+        FMU directory for the co-simulation (default: study, then build cache).
+    overwrite : bool
+        Replace ``out`` even when it holds a PDEM or MCS study or a foreign file (an earlier
+        single run is always replaced).
+
+    Returns
+    -------
+    RunOutcome
+
+    Raises
+    ------
+    StudyError
+        Before any computation: ``out`` is locked by another command, is a file ``run`` must
+        not replace, or its folder cannot be written; ``plot_dir`` is a file; the FMUs are
+        missing or damaged; the run would not fit in memory (the estimate is named).
+    """
+    from ..analysis.budget import check_budget, estimate, step_setting
+    from ..engines.registry import fmu_record
+    from ..io.filelock import check_output_folder, output_lock
+    from ..analysis.stochastic import check_figure_folder
+
+    path = check_output_folder(out, "--out")
+    if plot_dir is not None:
+        check_figure_folder(plot_dir, "--plot")
+    check_budget(estimate(study), steps=step_setting(study), out=path)
+    fmus = fmu_record(study, None, fmu_dir)
+    with output_lock(path, "--out"):
+        check_replaceable(path, overwrite)
+        return _run_once_locked(study, path, seed, plot_dir, progress, fmu_dir, fmus)
+
+
+def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
+                     fmus: str) -> RunOutcome:
+    irregularity = irregularity_sample(study, seed=seed)
+    options = {}
+    if study.engine.name == "cosim":
+        options["fmu_dir"] = fmu_dir
+    engine = make_engine(study, **options)
+    try:
+        if study.engine.name == "cosim":
+            result = engine.run(irregularity, progress=progress)
+        else:
+            result = engine.run(irregularity)
+    finally:
+        close = getattr(engine, "close", None)
+        if close is not None:
+            close()
+    result.meta.setdefault("irregularity", study.track.irregularity)
+    result.meta.setdefault("seed", int(study.track.seed if seed is None else seed))
+    path = write_run(out, result, study.stored_toml_text, attrs={"fmus": fmus})
+    figures = []
+    if plot_dir is not None:
+        from ..report.plots import plot_run
+
+        figures = plot_run(result, plot_dir, bridge_length=study.bridge.length,
+                           n_spans=study.bridge.n_spans)
+    return RunOutcome(result=result, path=path, figures=figures)
+
+
+def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
+               fmi: int = 2) -> tuple[Path, Path]:
+    """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``); with
+    ``native`` also ``VehicleNative.fmu`` (the C vehicle; needs CMake and a C compiler). ``fmi``
+    is the FMI version (2: pythonfmu, 3: pythonfmu3; the native vehicle is FMI 2.0 only)."""
+    if fmi not in (2, 3) or isinstance(fmi, bool):
+        raise StudyError("--fmi", f"must be 2 or 3, got {fmi!r}")
+    if native and fmi == 3:
+        raise StudyError("--native", "the native C vehicle is FMI 2.0 only: build it without "
+                                     "--fmi 3")
+    if isinstance(n_contacts, bool) or int(n_contacts) != n_contacts or n_contacts < 1:
+        raise StudyError("--contacts", f"must be a positive integer (four per car of the "
+                                       f"longest train), got {n_contacts}")
+    from ..io.filelock import check_output_folder
+
+    check_output_folder(Path(out) / "Vehicle.fmu", "--out")
+    from fmus.build import build_all
+
+    if native:
+        from fmus.native import compiler_available
+
+        missing = compiler_available()
+        if missing:
+            raise StudyError("--native", f"needs CMake and a C compiler: {missing}")
+    return build_all(out, int(n_contacts), native=native, fmi=fmi)
+
+
+def modes_report(study: Study) -> dict:
+    """Natural frequencies and mode types of the bridge spans and of the study's cars.
+
+    Calls ``fmus.modes.report(bridge_params, car_params_list)``.
+    """
+    from fmus.modes import report
+
+    return report(study.bridge.fmu_parameters(), [dict(c) for c in study.train.cars])

@@ -1,0 +1,321 @@
+"""Subcommands ``pdem``, ``mcs``, ``compare`` and ``plot`` (registered by :mod:`orchestrator.cli.main`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from .main import InputError, _Formatter, add_study_arguments, study_from_args
+from ..config.study import IRREGULARITY_CASES
+
+__all__ = ["register", "add_executor_arguments"]
+
+
+def _usable_cpus() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _study(args):
+    return study_from_args(args, {
+        "train.speed_kmh": args.speed, "track.irregularity": args.irregularity,
+        "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir, "output.precision": args.precision})
+
+
+def _settings(args):
+    from ..analysis.stochastic import StochasticSettings
+
+    channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
+        if args.channels else StochasticSettings.channels
+    return StochasticSettings(channels=channels, n_grid=args.grid, pdf_every=args.pdf_every,
+                              batch_size=args.batch_size, fmu_dir=args.fmu_dir,
+                              keep_samples=getattr(args, "keep_samples", None))
+
+
+def _report(outcome, method: str) -> int:
+    print(f"{method}: {outcome.computed} of {outcome.n_samples} samples computed in this run "
+          f"({outcome.samples_wall_time:.1f} s), statistics {outcome.statistics_wall_time:.1f} s")
+    print(f"wrote {outcome.path}")
+    for fig in outcome.figures:
+        print(f"wrote {fig}")
+    return 0
+
+
+def _run_stochastic(args, method: str) -> int:
+    from pdem.study import SampleFailureError
+
+    from ..io.results import ResultFileError
+    from ..analysis.stochastic import run_mcs, run_pdem
+
+    if not str(args.out).endswith((".h5", ".hdf5")):
+        raise InputError(f"--out must be an HDF5 file name ending in .h5, got {args.out}")
+    study = _study(args)
+    common = dict(out=args.out, engine=args.engine, workers=args.workers,
+                  scheduler=args.scheduler, figures=args.figures, settings=_settings(args),
+                  overwrite=args.overwrite, progress=not args.quiet)
+    try:
+        if method == "pdem":
+            outcome = run_pdem(study, n_points=args.points, point_set_name=args.point_set,
+                               seed=args.seed, **common)
+        else:
+            outcome = run_mcs(study, n_samples=args.samples, seed=args.seed, **common)
+    except ResultFileError as exc:
+        raise InputError(f"--out: {exc}") from None
+    except SampleFailureError as exc:
+        print(f"trainbridge {method}: {exc}", flush=True)
+        print(f"the other samples are in {args.out}; rerun the same command to retry the "
+              "failed ones")
+        return 1
+    return _report(outcome, method)
+
+
+def _cmd_pdem(args) -> int:
+    return _run_stochastic(args, "pdem")
+
+
+def _cmd_mcs(args) -> int:
+    return _run_stochastic(args, "mcs")
+
+
+def _cmd_pem(args) -> int:
+    from ..analysis.pem import run_pem
+
+    if not str(args.out).endswith((".h5", ".hdf5")):
+        raise InputError(f"--out must be an HDF5 file name ending in .h5, got {args.out}")
+    study = _study(args)
+    channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
+        if args.channels else None
+    outcome = run_pem(study, out=args.out, n_wavenumbers=args.wavenumbers, channels=channels,
+                      progress=not args.quiet, overwrite=args.overwrite)
+    print(f"pem: {outcome.n_wavenumbers} wavenumbers per field, {outcome.n_columns} columns "
+          f"in {outcome.wall_time:.1f} s")
+    print(f"wrote {outcome.path}")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from ..io.results import ResultFileError
+    from ..analysis.stochastic import compare_results
+
+    from ..io.results import check_result_file
+
+    try:
+        for p, label in ((args.pdem, "PDEM.h5"), (args.mcs, "MCS.h5")):
+            if "method" not in check_result_file(p, label, statistics=True):
+                raise ResultFileError(f"{label} {p} is a single run, not a PDEM or MCS study")
+        summary = compare_results(args.pdem, args.mcs)
+    except ResultFileError as exc:
+        raise InputError(str(exc)) from None
+    width = max(len(n) for n in summary["channels"])
+    print(f"{summary['result_method']} {args.pdem} against {summary['reference_method']} "
+          f"{args.mcs}: max over the passage of |result - reference|, in % of the "
+          "reference's peak")
+    print(f"{'channel':<{width}}  {'mean dev.':>10}  {'std dev.':>10}")
+    for name, row in summary["channels"].items():
+        print(f"{name:<{width}}  {row['mean_deviation']:>10.3%}  {row['std_deviation']:>10.3%}")
+    ra, rb = summary["result_method"], summary["reference_method"]
+    print(f"wall time: {ra} {summary['wall_time_pdem']:.1f} s, {rb} "
+          f"{summary['wall_time_mcs']:.1f} s, ratio {rb}/{ra} {summary['wall_time_ratio']:.2f}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    import h5py
+
+    from ..report.figures import plot_stochastic
+
+    from ..io.results import ResultFileError, check_result_file
+    from ..analysis.stochastic import check_figure_folder
+
+    path = Path(args.file)
+    check_figure_folder(args.out, "--out")
+    try:
+        check_result_file(path, "FILE.h5", statistics=True)
+        if args.mcs is not None:
+            check_result_file(args.mcs, "--mcs", statistics=True)
+    except ResultFileError as exc:
+        raise InputError(str(exc)) from None
+    with h5py.File(path, "r") as f:
+        stochastic = "probabilities" in f
+    if stochastic:
+        figures = plot_stochastic(path, args.out, mcs=args.mcs)
+    else:
+        import tomllib
+
+        from ..report.plots import plot_run
+        from ..io.results import read_result
+
+        result = read_result(path)
+        study = tomllib.loads(str(result["attrs"].get("study", "")))
+        bridge = study.get("bridge", {})
+        n_spans = int(bridge.get("n_spans", 3))
+        figures = plot_run(result, args.out, n_spans=n_spans,
+                           bridge_length=n_spans * float(bridge.get("span_length", 32.0)))
+    for fig in figures:
+        print(f"wrote {fig}")
+    return 0
+
+
+def add_executor_arguments(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` or ``--scheduler ADDR``: where the samples run."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=_usable_cpus(), metavar="N",
+                       help="local worker processes, each building its model once (default: "
+                            "the usable CPUs); 1 runs in-process")
+    where.add_argument("--scheduler", default=None, metavar="ADDR",
+                       help="dask.distributed scheduler address, e.g. tcp://10.0.0.5:8786")
+
+
+def _add_run_arguments(p: argparse.ArgumentParser) -> None:
+    add_study_arguments(p)
+    p.add_argument("--engine", choices=["cosim", "monolithic"], default=None,
+                   help="engine (default: the study's, cosim)")
+    add_executor_arguments(p)
+    p.add_argument("--speed", type=float, default=None, metavar="KMH",
+                   help="train speed [km/h] (default: the study's, 240)")
+    p.add_argument("--irregularity", choices=[c for c in IRREGULARITY_CASES if c != "none"],
+                   default=None, help="rail irregularity case (default: the study's, vertical)")
+    p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR",
+                   help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
+    p.add_argument("--channels", default=None, metavar="LIST",
+                   help="comma-separated channel names or patterns treated as random "
+                        "(default: bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,"
+                        "car1.body.z and car 1's running-safety and comfort indices "
+                        "car1.wheelset*.Q_over_P,car1.wheelset*.unloading,"
+                        "car1.wheelset*.lateral_force,car1.body.sperling_z,"
+                        "car1.body.sperling_y,car1.body.comfort)")
+    p.add_argument("--grid", type=int, default=201, metavar="N",
+                   help="GPDEE grid nodes per channel (also the extreme-value grid)")
+    p.add_argument("--pdf-every", type=int, default=10, metavar="K",
+                   help="store the density at every K-th time step (solved at every step)")
+    p.add_argument("--batch-size", type=int, default=None, metavar="N",
+                   help="samples per task (default: 1 for cosim, up to 50 for monolithic)")
+    p.add_argument("--precision", type=int, choices=[32, 64], default=None, metavar="BITS",
+                   help="bits of the stored sample histories, 32 or 64 (default: the study's "
+                        "output.precision, 32); statistics are accumulated in float64 either way")
+    p.add_argument("--out", required=True, metavar="FILE.h5",
+                   help="result file; rerunning the same command resumes it")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out instead of resuming it")
+    p.add_argument("--figures", default=None, metavar="DIR", help="also write figures here")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``pdem``, ``mcs``, ``compare``, ``plot`` to the ``trainbridge`` parser."""
+    from pdem.points import POINT_SETS
+
+    p = sub.add_parser(
+        "pdem", help="PDEM analysis: representative points, GPDEE, densities, moments",
+        formatter_class=_Formatter,
+        description="Probability density evolution: the study's irregularity model is sampled "
+                    "at representative points, each sample is run through the engine, and the "
+                    "GPDEE gives the density, mean, std and the extreme-value distribution "
+                    "(with the EN 1990 limits' exceedance probabilities) of every channel. "
+                    "Samples are written as they finish; rerunning the same command resumes.",
+        epilog="Examples:\n"
+               "  trainbridge pdem --out results/pdem.h5 --figures results/figures\n"
+               "  trainbridge pdem --points 100 --point-set sobol --seed 3 --workers 2 "
+               "--out sobol.h5\n"
+               "  trainbridge pdem --engine monolithic --speed 300 --out p300.h5\n"
+               "  trainbridge pdem --config study.toml --scheduler tcp://10.0.0.5:8786 "
+               "--out cluster.h5")
+    _add_run_arguments(p)
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="number of representative points (default: 300; theta: 2 N_total + 1)")
+    p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
+                   help="point set (default: gp, the paper's, for representation = 'shf'; "
+                        "theta, the random-function points, for 'random-function')")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="seed of randomised point sets (sobol, gf, mc)")
+    p.set_defaults(func=_cmd_pdem)
+
+    p = sub.add_parser(
+        "mcs", help="Monte Carlo simulation with the same model",
+        formatter_class=_Formatter,
+        description="Monte Carlo: independent uniform points (block-seeded, reproducible on any "
+                    "number of workers), probabilities 1/n; moments and extreme values of every "
+                    "channel. Resumable like pdem.",
+        epilog="Examples:\n"
+               "  trainbridge mcs --samples 5000 --seed 1 --workers 2 --out results/mcs.h5\n"
+               "  trainbridge mcs --samples 500 --engine monolithic --out mcs500.h5 "
+               "--figures figs/\n"
+               "  trainbridge mcs --samples 20000 --keep-samples 1000 --engine monolithic "
+               "--out mcs20k.h5")
+    _add_run_arguments(p)
+    p.add_argument("--samples", type=int, default=5000, metavar="N", help="number of samples")
+    p.add_argument("--keep-samples", type=int, default=None, metavar="K",
+                   help="store the histories of the first K samples only (default: all up to "
+                        "5000, else 1000); moments, maxima and histograms use every sample")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
+    p.set_defaults(func=_cmd_mcs)
+
+    p = sub.add_parser(
+        "pem", help="exact mean and std by pseudo-excitation (the reference for compare)",
+        formatter_class=_Formatter,
+        description="Pseudo-excitation method: the model is linear in the irregularity, so the "
+                    "mean is the smooth-rail run and Var y(t) = sum_k G(W_k) dW |y_k(t)|^2, "
+                    "y_k the response to the pseudo-irregularity Phi(x) exp(i W_k x) (cosine and "
+                    "sine as two columns of one monolithic batch; midpoints of the band's cells, "
+                    "[track] wavenumber_spacing, log-linear by default; "
+                    "independent fields add). Writes the pdem layout with mean and std per "
+                    "channel and method = 'pem'.",
+        epilog="Examples:\n"
+               "  trainbridge pem --out results/pem.h5\n"
+               "  trainbridge pem --wavenumbers 300 --speed 300 --out pem300.h5\n"
+               "  trainbridge compare results/pdem.h5 results/pem.h5")
+    add_study_arguments(p)
+    p.add_argument("--wavenumbers", type=int, default=None, metavar="N",
+                   help="wavenumbers per field (default: the study's [track] wavenumbers)")
+    p.add_argument("--speed", type=float, default=None, metavar="KMH",
+                   help="train speed [km/h] (default: the study's, 240)")
+    p.add_argument("--irregularity", choices=[c for c in IRREGULARITY_CASES if c != "none"],
+                   default=None, help="rail irregularity case (default: the study's, vertical)")
+    p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
+    p.add_argument("--channels", default=None, metavar="LIST",
+                   help="comma-separated channel names or patterns (default: "
+                        "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,car1.body.z)")
+    p.add_argument("--out", required=True, metavar="FILE.h5",
+                   help="result file (an earlier PEM result there is replaced)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="also replace a PDEM/MCS study or a foreign file at --out")
+    p.set_defaults(func=_cmd_pem, fmu_dir=None, precision=None)
+
+    p = sub.add_parser(
+        "compare", help="deviations of mean and std curves of a result from a reference",
+        formatter_class=_Formatter,
+        description="For every channel in both files: max_t |a - b| / max_t |b| of the mean and "
+                    "of the std curve (b = REFERENCE: a pem file for the exact moments, or an "
+                    "mcs file), and the wall-time ratio reference/result (root attribute "
+                    "wall_time). Refused (exit 2): files of different studies (the differing "
+                    "setting is named; the irregularity's representation, the engine and the "
+                    "recorded channels may differ) and two files of the same method.",
+        epilog="Examples:\n  trainbridge compare results/pdem.h5 results/pem.h5\n"
+               "  trainbridge compare results/pdem.h5 results/mcs.h5 --json results/compare.json")
+    p.add_argument("pdem", metavar="RESULT.h5")
+    p.add_argument("mcs", metavar="REFERENCE.h5")
+    p.add_argument("--json", default=None, metavar="FILE", help="also write the table as JSON")
+    p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser(
+        "plot", help="figures from a result file",
+        formatter_class=_Formatter,
+        description="Figures of a result file: for PDEM/MCS files the density surface, "
+                    "contours, mean and std against the train-front position (Figs. 4-6), "
+                    "densities at chosen instants (Fig. 8) and the extreme-value density with "
+                    "the EN 1990 limits; for a single run its time histories.",
+        epilog="Examples:\n  trainbridge plot results/pdem.h5 --out results/figures\n"
+               "  trainbridge plot results/pdem.h5 --mcs results/mcs.h5 --out figs/")
+    p.add_argument("file", metavar="FILE.h5")
+    p.add_argument("--mcs", default=None, metavar="MCS.h5",
+                   help="overlay this Monte Carlo file's mean and std")
+    p.add_argument("--out", default="figures", metavar="DIR", help="output directory")
+    p.set_defaults(func=_cmd_plot)

@@ -1,0 +1,178 @@
+"""The wheel–rail interface: contact positions, rail irregularity, what each side is handed.
+
+Everything that depends only on the train's position is computed once per run, before the first
+step: the contact positions of every step and, for every contact and step, the irregularity ``r``,
+``v r'`` and ``v² r''`` (one ``evaluate(x)`` on the ``(n_points, n_contacts)`` position array).
+
+Signs (docs/design.md): the wheelset follows the rail, ``u_w = u_deck + r``,
+``u̇_w = u̇_deck + v r'``, ``ü_w = ü_deck + v² r''`` (deck rates at the contact point, no convective
+terms). The bridge carries the wheelset mass ``m`` and roll inertia ``J`` itself, so besides the
+vehicle's ``Fy_s, Mx_s, Fz_s`` it receives only the irregularity part of the wheelset inertia::
+
+    Fy = Fy_s − m v² r_y'',   Mx = Mx_s − J v² r_θ'',   Fz = Fz_s + m v² r_z''
+
+Array layouts used by the co-simulation (rows are the fields y, θ, z):
+
+* motion ``(9, n)``: ``y, θ, z`` displacements, then their rates, then accelerations;
+* loads ``(3, n)``: ``Fy, Mx, Fz``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .layout import TimeGrid, TrainLayout
+from ..config.study import Study
+
+if TYPE_CHECKING:
+    from pdem.irregularity import TrackIrregularity
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample",
+           "fixed_frequency_model", "OFF_TRACK_X"]
+
+#: Position given to unused bridge contact slots: far before the bridge, on rigid ground [m].
+OFF_TRACK_X = -1.0e4
+
+
+def irregularity_model(study: Study):
+    """The irregularity model of a study's track settings, or ``None`` for a smooth rail.
+
+    ``[track] representation = "shf"`` gives the paper's SHF model (``n_components`` random
+    frequencies per field); ``"random-function"`` the fixed-frequency representation on
+    ``wavenumbers`` cells (:class:`pdem.random_function.RandomFunctionModel`).
+
+    Returns
+    -------
+    pdem.irregularity.IrregularityModel or pdem.random_function.RandomFunctionModel or None
+    """
+    tk = study.track
+    if not tk.fields:
+        return None
+    from pdem.irregularity import IrregularityModel
+
+    model = IrregularityModel(
+        fields=tk.fields, psd_family=tk.psd_family, psd_level=tk.psd_level,
+        band=(tk.wavelength_min, tk.wavelength_max), n_components=tk.n_components,
+        partition=tk.partition, placement=tk.placement, c=tk.modulation_c,
+        transition_length=tk.transition_length, bridge_length=study.bridge.length)
+    model.check_time_step(study.train.speed_m_s, study.run.dt)
+    if tk.representation == "random-function":
+        from pdem.random_function import RandomFunctionModel
+
+        return RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
+    return model
+
+
+def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
+    """The fixed-frequency model of a study (whatever its representation), for PEM.
+
+    Parameters
+    ----------
+    n_wavenumbers : int, optional
+        Default ``[track] wavenumbers``.
+
+    Returns
+    -------
+    pdem.random_function.RandomFunctionModel or None
+        ``None`` for a smooth rail.
+    """
+    from pdem.random_function import RandomFunctionModel
+
+    model = irregularity_model(study)
+    if model is None:
+        return None
+    base = getattr(model, "base", model)
+    return RandomFunctionModel(base, study.track.wavenumbers if n_wavenumbers is None
+                               else int(n_wavenumbers), study.track.wavenumber_spacing)
+
+
+def irregularity_sample(study: Study, seed: int | None = None,
+                        point: np.ndarray | Sequence[float] | None = None
+                        ) -> TrackIrregularity | None:
+    """One irregularity sample of a study (``None`` for a smooth rail).
+
+    Parameters
+    ----------
+    study : Study
+    seed : int, optional
+        Seed of the point drawn uniformly in ``[0, 1)^n_dim``; default ``study.track.seed``.
+    point : array_like, shape (n_dim,), optional
+        An explicit representative point (overrides ``seed``).
+
+    Returns
+    -------
+    pdem.irregularity.TrackIrregularity or None
+    """
+    model = irregularity_model(study)
+    if model is None:
+        return None
+    if point is None:
+        rng = np.random.default_rng(study.track.seed if seed is None else seed)
+        point = rng.random(model.n_dim)
+    return model.sample(point)
+
+
+class WheelRailInterface:
+    """Precomputed interface data of one run.
+
+    Parameters
+    ----------
+    layout : TrainLayout
+    grid : TimeGrid
+    irregularity : TrackIrregularity or None
+        Anything with ``evaluate(x) -> (r, dr_dx, d2r_dx2)``, each ``(3, *x.shape)``; ``None`` is a
+        smooth rail.
+    wheelset_mass, wheelset_inertia : ndarray, shape (n_contacts,)
+        ``m`` [kg] and ``J`` [kg·m²] of the wheelset on each contact.
+
+    Attributes
+    ----------
+    positions : ndarray, shape (n_points, n_contacts)
+        Contact positions ``x`` at every ``t_n`` [m].
+    motion : ndarray, shape (n_points, 9, n_contacts) or None
+        Irregularity added to the wheelset motion: ``r`` (rows 0–2), ``v r'`` (3–5),
+        ``v² r''`` (6–8); ``None`` on a smooth rail.
+    loads : ndarray, shape (n_points, 3, n_contacts) or None
+        Irregularity inertia added to the loads handed to the bridge (``Fy, Mx, Fz``).
+    """
+
+    def __init__(self, layout: TrainLayout, grid: TimeGrid, irregularity=None,
+                 wheelset_mass: np.ndarray | None = None,
+                 wheelset_inertia: np.ndarray | None = None):
+        self.layout = layout
+        self.grid = grid
+        self.positions = layout.contact_positions(grid.front_positions)
+        self.smooth = irregularity is None
+        self.motion = None
+        self.loads = None
+        if self.smooth:
+            return
+        n_c = layout.n_contacts
+        m = np.broadcast_to(np.asarray(wheelset_mass, dtype=float), (n_c,))
+        j = np.broadcast_to(np.asarray(wheelset_inertia, dtype=float), (n_c,))
+        r, r1, r2 = irregularity.evaluate(self.positions)
+        expected = (3, *self.positions.shape)
+        for name, arr in (("r", r), ("dr_dx", r1), ("d2r_dx2", r2)):
+            if np.shape(arr) != expected:
+                raise ValueError(f"irregularity.evaluate returned {name} of shape "
+                                 f"{np.shape(arr)}, expected {expected}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"irregularity.evaluate returned non-finite {name}")
+        v = grid.speed
+        motion = np.empty((grid.n_points, 9, n_c))
+        motion[:, 0:3] = np.moveaxis(r, 0, 1)
+        motion[:, 3:6] = v * np.moveaxis(r1, 0, 1)
+        motion[:, 6:9] = (v * v) * np.moveaxis(r2, 0, 1)
+        self.motion = motion
+        loads = np.empty((grid.n_points, 3, n_c))
+        loads[:, 0] = -m * motion[:, 6]
+        loads[:, 1] = -j * motion[:, 7]
+        loads[:, 2] = m * motion[:, 8]
+        self.loads = loads
+        logger.debug("irregularity precomputed for %d steps x %d contacts", grid.n_points, n_c)

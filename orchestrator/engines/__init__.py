@@ -1,0 +1,1 @@
+"""The engines: ways of running one train passage (co-simulation, monolithic) behind one contract."""

@@ -1,0 +1,485 @@
+"""The co-simulated train–bridge system: one ``Bridge`` instance and one ``Vehicle`` per car.
+
+:class:`CosimSystem` owns the slaves and every buffer the coupling algorithms move per step, laid
+out so that one FMI call moves one port and one NumPy operation moves a whole block:
+
+* vehicle inputs ``(n_cars, 9, 4)``: rows ``y, roll, z, vy, vroll, vz, ay, aroll, az`` by wheelset;
+* vehicle outputs ``(n_cars, n_out)``: ``Fy_s, Mx_s, Fz_s`` (4 each) first, then positions, total
+  wheel forces, body and bogie motions;
+* bridge inputs ``(4, N_c)``: contact ``x``, ``Fy``, ``Mx``, ``Fz``;
+* bridge outputs: contact motion ``(9, N_c)`` followed by the span monitors.
+
+:class:`CosimEngine` is the ``"cosim"`` engine of :mod:`orchestrator.engines.registry`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..coupling.algorithms import make_algorithm
+from ..coupling.interface import OFF_TRACK_X, WheelRailInterface
+from ..coupling.layout import TimeGrid, TrainLayout, time_grid, train_layout
+from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
+from ..fmi.slaves import FmuArchive, NonFiniteValueError
+from ..config.study import Study
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["CosimSystem", "CosimEngine", "MOTION_SUFFIXES", "VEHICLE_OUTPUTS"]
+
+#: Rows of a motion block: displacements, rates, accelerations of (y, θ, z).
+MOTION_SUFFIXES = ("y", "roll", "z", "vy", "vroll", "vz", "ay", "aroll", "az")
+_BODY = ("y", "roll", "yaw", "z", "pitch", "ay", "aroll", "ayaw", "az", "apitch")
+#: Vehicle outputs read every step, in buffer order (the first 12 are the loads for the bridge).
+VEHICLE_OUTPUTS = (
+    [f"wheelset[{k}].{f}" for f in ("Fy_s", "Mx_s", "Fz_s") for k in range(1, 5)]
+    + [f"wheelset[{k}].x" for k in range(1, 5)]
+    + [f"wheelset[{k}].{f}" for f in ("Fz", "Fy", "Mx") for k in range(1, 5)]
+    + [f"{b}.{m}" for b in ("body", "bogie[1]", "bogie[2]") for m in _BODY]
+)
+_X_COL = 12
+_FZ_FY_MX = np.array([2, 0, 1])  # rows z, y, θ of a (y, θ, z) block
+_MONITORS = ("z", "az", "y", "ay", "roll")
+
+
+def bridge_contact_slots(archive: FmuArchive) -> int:
+    """Number of contact slots ``N_c`` a Bridge FMU was built with."""
+    pattern = re.compile(r"contact\[(\d+)\]\.x$")
+    slots = [int(m.group(1)) for name in archive.value_references
+             if (m := pattern.match(name))]
+    if not slots:
+        raise ValueError(f"{archive.path.name} has no contact[c].x inputs: not a Bridge FMU")
+    return max(slots)
+
+
+class CosimSystem:
+    """Slaves, ports and buffers of one train on one bridge.
+
+    Parameters
+    ----------
+    vehicle_fmu : str or Path, or sequence of them, shape (n_cars,)
+        The vehicle FMU of every car, or one per car from the front (each file is extracted
+        once however many cars use it).
+    bridge_fmu : str or Path
+        ``Bridge.fmu``.
+    study : Study
+    layout : TrainLayout, optional
+    """
+
+    def __init__(self, vehicle_fmu, bridge_fmu, study: Study, layout: TrainLayout | None = None):
+        self.study = study
+        self.layout = layout or train_layout(study.train.cars)
+        self.n_cars = study.train.n_cars
+        self.n_wheelsets = self.layout.n_contacts
+        per_car = [vehicle_fmu] * self.n_cars if isinstance(vehicle_fmu, (str, Path)) \
+            else list(vehicle_fmu)
+        if len(per_car) != self.n_cars:
+            raise ValueError(f"{len(per_car)} vehicle FMUs for {self.n_cars} cars")
+        self.vehicle_archives: dict[Path, FmuArchive] = {}
+        for path in per_car:
+            if Path(path) not in self.vehicle_archives:
+                self.vehicle_archives[Path(path)] = FmuArchive(path)
+        self.vehicle_archive = self.vehicle_archives[Path(per_car[0])]
+        self.bridge_archive = FmuArchive(bridge_fmu)
+        self.n_slots = bridge_contact_slots(self.bridge_archive)
+        if self.n_slots < self.n_wheelsets:
+            self.close()
+            raise ValueError(
+                f"the train has {self.n_wheelsets} wheelsets but {Path(bridge_fmu).name} has "
+                f"{self.n_slots} contact slots; rebuild it with "
+                f"`trainbridge build --contacts {self.n_wheelsets}`")
+        self.vehicles = [self.vehicle_archives[Path(path)].instantiate(f"car{i}")
+                         for i, path in enumerate(per_car, start=1)]
+        self.bridge = self.bridge_archive.instantiate("bridge")
+        self.slaves = [*self.vehicles, self.bridge]
+        self._runs = 0
+        self._alloc_ports()
+
+    def _alloc_ports(self) -> None:
+        nc, nw, ns = self.n_cars, self.n_wheelsets, self.n_slots
+        n_spans = self.study.bridge.n_spans
+        # vehicles
+        self.veh_in = np.zeros((nc, 9, 4))
+        self.veh_out = np.zeros((nc, len(VEHICLE_OUTPUTS)))
+        in_names = [f"wheelset[{k}].{m}" for m in MOTION_SUFFIXES for k in range(1, 5)]
+        self.veh_in_ports = [v.port(in_names, self.veh_in[i].reshape(-1))
+                             for i, v in enumerate(self.vehicles)]
+        self.veh_out_ports = [v.port(VEHICLE_OUTPUTS, self.veh_out[i])
+                              for i, v in enumerate(self.vehicles)]
+        # bridge
+        self.br_in = np.zeros((4, ns))
+        self.br_in[0] = OFF_TRACK_X
+        slots = range(1, ns + 1)
+        b = self.bridge
+        self.br_x_port = b.port([f"contact[{c}].x" for c in slots], self.br_in[0])
+        self.br_load_port = b.port([f"contact[{c}].{f}" for f in ("Fy", "Mx", "Fz") for c in slots],
+                                   self.br_in[1:].reshape(-1))
+        self.br_in_port = b.port(self.br_x_port.names + self.br_load_port.names,
+                                 self.br_in.reshape(-1))
+        n_mon = 5 * n_spans
+        self.br_out = np.zeros(9 * ns + n_mon)
+        motion_names = [f"contact[{c}].{m}" for m in MOTION_SUFFIXES for c in slots]
+        mon_names = [f"span[{s}].mid.{m}" for s in range(1, n_spans + 1) for m in _MONITORS]
+        self.br_motion_port = b.port(motion_names, self.br_out[:9 * ns])
+        self.br_mon_port = b.port(mon_names, self.br_out[9 * ns:])
+        self.br_out_port = b.port(motion_names + mon_names, self.br_out)
+        # contact accelerations and monitors: what a Gauss–Seidel step reads after the bridge steps
+        self.br_end_port = b.port(motion_names[6 * ns:] + mon_names, self.br_out[6 * ns:])
+        self.br_mass = np.zeros((2, ns))
+        self.br_mass_port = b.port([f"contact[{c}].{f}" for f in ("m", "J") for c in slots],
+                                   self.br_mass.reshape(-1))
+        self.veh_mass = np.zeros((nc, 8))
+        self.veh_mass_ports = [v.port([f"wheelset[{k}].{f}" for f in ("m", "J")
+                                       for k in range(1, 5)], self.veh_mass[i])
+                               for i, v in enumerate(self.vehicles)]
+        # views used per step
+        self.deck_motion = self.br_out[:9 * ns].reshape(9, ns)[:, :nw]
+        self._veh_in_by_field = self.veh_in.transpose(1, 0, 2)  # (9, n_cars, 4) view
+        self._veh_loads = self.veh_out[:, :12].reshape(nc, 3, 4).transpose(1, 0, 2)
+        # wheel forces on the rail at the step end (Fz, Fy, Mx) by contact, see update_wheel_loads
+        self.wheel_loads = np.zeros((3, nw))
+        self._loads_s = np.zeros((3, nw))
+        self._acc_zyr = np.zeros((3, nw))  # buffers of update_wheel_loads
+        self._tmp_zyr = np.zeros((3, nw))
+        self._signed_inertia = np.zeros((3, nw))  # (m, −m, −J) by contact, set by initialize
+        self.board = self._make_board()
+
+    def _make_board(self) -> SignalBoard:
+        catalogue = channel_catalogue(self.n_cars, self.study.bridge.n_spans)
+        ns = self.n_slots
+        col = {name: j for j, name in enumerate(VEHICLE_OUTPUTS)}
+        mon = {name: j for j, name in enumerate(self.br_mon_port.names)}
+        n_out = len(VEHICLE_OUTPUTS)
+        index = {}
+        force_row = {"Fz": 0, "Fy": 1, "Mx": 2}
+        nw = self.n_wheelsets
+        for name, spec in catalogue.items():
+            if spec.source == "bridge":
+                index[name] = ("bridge", 9 * ns + mon[spec.variable])
+            elif spec.variable.startswith("wheelset["):
+                i = int(spec.source[3:]) - 1
+                k = int(spec.variable[9])
+                row = force_row[spec.variable.split(".")[1]]
+                index[name] = ("wheel_loads", row * nw + 4 * i + k - 1)
+            else:
+                i = int(spec.source[3:]) - 1
+                index[name] = ("vehicles", i * n_out + col[spec.variable])
+        return SignalBoard({"bridge": self.br_out, "vehicles": self.veh_out,
+                            "wheel_loads": self.wheel_loads}, index)
+
+    # -- life cycle ---------------------------------------------------------------------------
+
+    def initialize(self, grid: TimeGrid, initial_motion: np.ndarray | None = None) -> None:
+        """(Re-)initialise every slave for a run on ``grid`` (resetting them after the first run).
+
+        Parameters
+        ----------
+        grid : TimeGrid
+        initial_motion : ndarray, shape (9, n_wheelsets), optional
+            Wheelset motion at ``t_0`` (the irregularity there: the deck is at rest), handed to
+            the vehicles in initialisation mode so that they start in equilibrium on it.
+        """
+        if self._runs:
+            for s in self.slaves:
+                s.reset()
+        self._runs += 1
+        fronts = self.layout.car_fronts(grid.x_start)
+        self.veh_in[:] = 0.0
+        if initial_motion is not None:
+            self._veh_in_by_field[:] = initial_motion.reshape(9, self.n_cars, 4)
+        for i, v in enumerate(self.vehicles):
+            params = dict(self.study.train.cars[i])
+            params.update(speed=grid.speed, x0=float(fronts[i]))
+            v.initialize(params, 0.0, inputs=(self.veh_in_ports[i],))
+        self.bridge.initialize(self.study.bridge.fmu_parameters(), 0.0)
+        self.br_in[0] = OFF_TRACK_X
+        self.br_in[1:] = 0.0
+        for i, v in enumerate(self.vehicles):
+            v.get(self.veh_mass_ports[i])
+            v.get(self.veh_out_ports[i])
+        nw = self.n_wheelsets
+        self.br_mass[0, :nw] = self.veh_mass[:, 0:4].reshape(-1)
+        self.br_mass[1, :nw] = self.veh_mass[:, 4:8].reshape(-1)
+        self.br_mass[:, nw:] = 0.0
+        m, j = self.br_mass[0, :nw], self.br_mass[1, :nw]
+        self._signed_inertia[:] = (m, -m, -j)
+        self.bridge.set(self.br_mass_port)
+        study_m = np.repeat([c["m_w"] for c in self.study.train.cars], 4)
+        study_j = np.repeat([c["J_wx"] for c in self.study.train.cars], 4)
+        if not (np.array_equal(self.br_mass[0, :nw], study_m)
+                and np.array_equal(self.br_mass[1, :nw], study_j)):
+            raise ValueError("the vehicles report wheelset m/J that differ from the study's "
+                             "m_w/J_wx")
+        expected = self.layout.contact_positions(np.array([grid.x_start]))[0]
+        reported = self.vehicle_positions()
+        if not np.allclose(reported, expected, rtol=0.0, atol=1e-9 * (1 + np.abs(expected).max())):
+            k = int(np.argmax(np.abs(reported - expected)))
+            raise ValueError(
+                f"car{k // 4 + 1} reports wheelset[{k % 4 + 1}].x = {reported[k]} m at t = 0, "
+                f"the master's train layout expects {expected[k]} m: the vehicle geometry and "
+                "orchestrator/coupling/layout.py disagree")
+
+    @property
+    def wheelset_mass(self) -> np.ndarray:
+        """``m`` of the wheelset on each contact [kg], shape (n_wheelsets,)."""
+        return self.br_mass[0, :self.n_wheelsets].copy()
+
+    @property
+    def wheelset_inertia(self) -> np.ndarray:
+        """``J`` of the wheelset on each contact [kg·m²], shape (n_wheelsets,)."""
+        return self.br_mass[1, :self.n_wheelsets].copy()
+
+    def exchange_initial_values(self, interface: WheelRailInterface,
+                                positions_from_vehicles: bool = False, sweeps: int = 3) -> None:
+        """Consistent values at ``t_0`` through the feedthrough (as libcosim's initial sweeps).
+
+        Sets contact positions, reads the deck motion there, hands it (plus the irregularity at
+        ``t_0``) to the vehicles and their loads to the bridge, ``sweeps`` times.
+        """
+        nw = self.n_wheelsets
+        for _ in range(sweeps):
+            x = self.vehicle_positions() if positions_from_vehicles else interface.positions[0]
+            self.set_contact_positions(x)
+            self.read_bridge_outputs()
+            m = self.deck_motion.copy()
+            if interface.motion is not None:
+                m += interface.motion[0]
+            self.set_vehicle_inputs(m)
+            self.read_vehicle_outputs()
+            loads = np.empty((3, nw))
+            self.vehicle_loads(out=loads)
+            if interface.loads is not None:
+                loads += interface.loads[0]
+            self.set_bridge_loads(loads)
+            self.read_bridge_outputs()
+
+    def close(self) -> None:
+        """Free every instance and remove the extracted FMUs."""
+        for s in getattr(self, "slaves", []):
+            try:
+                s.free()
+            except Exception as exc:  # freeing must not hide the error that led here
+                logger.warning("freeing %s failed: %s", s.name, exc)
+        self.slaves = []
+        for archive in getattr(self, "vehicle_archives", {}).values():
+            archive.close()
+        self.bridge_archive.close()
+
+    # -- per-step operations (used by the algorithms) -------------------------------------------
+
+    def vehicle_positions(self) -> np.ndarray:
+        """Wheelset positions the vehicles report, by contact, shape (n_wheelsets,) (a copy)."""
+        return self.veh_out[:, _X_COL:_X_COL + 4].reshape(-1).copy()
+
+    def vehicle_loads(self, out: np.ndarray) -> None:
+        """``Fy_s, Mx_s, Fz_s`` of every wheelset into ``out``, shape (3, n_wheelsets)."""
+        out.reshape(3, self.n_cars, 4)[:] = self._veh_loads
+
+    def update_wheel_loads(self, irregularity_motion: np.ndarray | None) -> None:
+        """Total wheel forces on the rail at the step end, wheelset inertia included.
+
+        From the wheelset's equation of motion (docs/design.md) with the wheelset acceleration
+        ``ü_w = ü_deck + v² r''`` taken from the bridge's contact outputs after its step:
+        ``Fz = Fz_s + m z̈_w``, ``Fy = Fy_s − m ÿ_w``, ``Mx = Mx_s − J θ̈_w``. (The vehicles' own
+        ``wheelset[k].Fz`` uses the acceleration they were handed, which under the predicted
+        Gauss–Seidel step lags by one step.)
+
+        Parameters
+        ----------
+        irregularity_motion : ndarray, shape (9, n_wheelsets), or None
+            The irregularity rows at the step end (``WheelRailInterface.motion[n]``).
+        """
+        ls = self._loads_s
+        self.vehicle_loads(out=ls)
+        # rows (z̈, ÿ, θ̈) of the deck (+ irregularity) accelerations, into preallocated buffers
+        acc, tmp = self._acc_zyr, self._tmp_zyr
+        np.take(self.deck_motion[6:9], _FZ_FY_MX, axis=0, out=acc)
+        if irregularity_motion is not None:
+            np.take(irregularity_motion[6:9], _FZ_FY_MX, axis=0, out=tmp)
+            acc += tmp
+        # rows (Fz, Fy, Mx) = (Fz_s, Fy_s, Mx_s) + (m, −m, −J) · (z̈, ÿ, θ̈); the negated products
+        # are exact, so this equals Fy_s − m ÿ and Mx_s − J θ̈ to the last bit.
+        wl = self.wheel_loads
+        np.multiply(acc, self._signed_inertia, out=wl)
+        np.take(ls, _FZ_FY_MX, axis=0, out=tmp)
+        wl += tmp
+
+    def set_contact_positions(self, x: np.ndarray, send: bool = True) -> None:
+        self.br_in[0, :self.n_wheelsets] = x
+        if send:
+            self.bridge.set(self.br_x_port)
+
+    def set_bridge_loads(self, loads: np.ndarray, send: bool = True) -> None:
+        self.br_in[1:, :self.n_wheelsets] = loads
+        if send:
+            self.bridge.set(self.br_load_port)
+
+    def send_bridge_inputs(self) -> None:
+        self.bridge.set(self.br_in_port)
+
+    def read_deck_motion(self) -> None:
+        self.bridge.get(self.br_motion_port)
+
+    def read_bridge_monitors(self) -> None:
+        self.bridge.get(self.br_mon_port)
+
+    def read_bridge_outputs(self) -> None:
+        self.bridge.get(self.br_out_port)
+
+    def read_bridge_step_end(self) -> None:
+        """Read the contact accelerations and the monitors only (rows 6–8 of the deck motion)."""
+        self.bridge.get(self.br_end_port)
+
+    def set_vehicle_inputs(self, motion: np.ndarray, send: bool = True) -> None:
+        """Wheelset motion ``(9, n_wheelsets)`` into the vehicle input block (and the FMUs)."""
+        self._veh_in_by_field[:] = motion.reshape(9, self.n_cars, 4)
+        if send:
+            self.send_vehicle_inputs()
+
+    def send_vehicle_inputs(self) -> None:
+        for v, p in zip(self.vehicles, self.veh_in_ports):
+            v.set(p)
+
+    def read_vehicle_outputs(self) -> None:
+        for v, p in zip(self.vehicles, self.veh_out_ports):
+            v.get(p)
+
+    def step_vehicles(self, t: float, h: float, rollback_possible: bool = False) -> None:
+        """Set inputs, step and read outputs of every vehicle."""
+        for v, pin, pout in zip(self.vehicles, self.veh_in_ports, self.veh_out_ports):
+            v.set(pin)
+            v.do_step(t, h, rollback_possible)
+            v.get(pout)
+
+    def step_bridge(self, t: float, h: float, rollback_possible: bool = False) -> None:
+        self.bridge.do_step(t, h, rollback_possible)
+
+    def save_states(self) -> list:
+        return [s.save_state() for s in self.slaves]
+
+    def restore_states(self, states, time: float) -> None:
+        for s, state in zip(self.slaves, states):
+            s.restore_state(state, time)
+
+    def free_states(self) -> None:
+        for s in self.slaves:
+            s.free_states()
+
+    def check_finite(self, time: float) -> None:
+        """Raise :class:`NonFiniteValueError` naming instance and variable of a NaN/inf output."""
+        # One reduction per block in the common case; a sum is finite if every term is, unless it
+        # overflows, so a non-finite sum is decided element-wise.
+        if math.isfinite(self.veh_out.sum()) and math.isfinite(self.br_out.sum()) and \
+                math.isfinite(self.wheel_loads.sum()):
+            return
+        if np.isfinite(self.veh_out).all() and np.isfinite(self.br_out).all() and \
+                np.isfinite(self.wheel_loads).all():
+            return
+        for p in self.veh_out_ports:
+            p.check_finite(time)
+        for p in (self.br_motion_port, self.br_mon_port):
+            p.check_finite(time)
+        raise NonFiniteValueError("master", time, "fmi2GetReal", "non-finite value")
+
+
+class CosimEngine:
+    """The ``"cosim"`` engine: the FMUs under the project's own master.
+
+    Parameters
+    ----------
+    study : Study
+    fmu_dir : str or Path, optional
+        Directory holding ``Vehicle.fmu`` and ``Bridge.fmu``; default ``study.engine.fmu_dir``,
+        or the build cache (built on demand).
+    coupling : str, optional
+        Overrides ``study.coupling.name``.
+    """
+
+    name = "cosim"
+
+    def __init__(self, study: Study, fmu_dir: str | Path | None = None,
+                 coupling: str | None = None):
+        from .registry import locate_fmus
+
+        self.study = study
+        self.coupling = coupling or study.coupling.name
+        self.layout = train_layout(study.train.cars)
+        self.grid = time_grid(study, self.layout)
+        from ..fmi.vehicle_fmus import vehicle_plan
+
+        self.vehicle_fmu, self.bridge_fmu = locate_fmus(
+            fmu_dir or study.engine.fmu_dir or None, n_contacts=self.layout.n_contacts,
+            fmi=study.engine.fmi)
+        self.vehicle_plan = vehicle_plan(study, self.vehicle_fmu)
+        self.channels = study.output.select(
+            list(channel_catalogue(study.train.n_cars, study.bridge.n_spans)))
+        self._system: CosimSystem | None = None
+        self.last_algorithm = None
+
+    @property
+    def system(self) -> CosimSystem:
+        if self._system is None:
+            self._system = CosimSystem(self.vehicle_plan.paths, self.bridge_fmu, self.study,
+                                       self.layout)
+        return self._system
+
+    def run(self, irregularity=None, progress=None, observers=()):
+        """One run.
+
+        Parameters
+        ----------
+        irregularity : TrackIrregularity, optional
+            ``None`` for a smooth rail.
+        progress : callable, optional
+            ``progress(n_steps_done)``.
+        observers : sequence of Observer
+            Extra observers notified besides the recorder.
+
+        Returns
+        -------
+        RunResult
+        """
+        from .registry import RunResult
+
+        wall0 = time.perf_counter()
+        system = self.system
+        cars = self.study.train.cars
+        interface = WheelRailInterface(self.layout, self.grid, irregularity,
+                                       np.repeat([c["m_w"] for c in cars], 4),
+                                       np.repeat([c["J_wx"] for c in cars], 4))
+        system.initialize(self.grid, None if interface.motion is None else interface.motion[0])
+        recorder = Recorder(self.channels)
+        algorithm = make_algorithm(
+            self.coupling, system, interface, (recorder, *observers),
+            max_iterations=self.study.coupling.max_iterations,
+            tolerance=self.study.coupling.tolerance)
+        self.last_algorithm = algorithm
+        algorithm.run(progress=progress)
+        wall = time.perf_counter() - wall0
+        catalogue = channel_catalogue(self.study.train.n_cars, self.study.bridge.n_spans)
+        hist = recorder.histories
+        return RunResult(
+            time=self.grid.times,
+            front_position=self.grid.front_positions,
+            channels={c: hist[j].copy() for j, c in enumerate(self.channels)},
+            units={c: catalogue[c].unit for c in self.channels},
+            descriptions={c: catalogue[c].description for c in self.channels},
+            wall_time=wall,
+            meta={"engine": self.name, "coupling": self.coupling, "h": self.grid.h,
+                  "n_steps": self.grid.n_steps, "vehicle_fmu": self.vehicle_plan.label,
+                  "fmi": self.study.engine.fmi,
+                  "iterations_max": int(algorithm.iterations.max(initial=1)),
+                  "iterations_mean": float(algorithm.iterations.mean()) if
+                  algorithm.iterations.size else 1.0},
+        )
+
+    def close(self) -> None:
+        if self._system is not None:
+            self._system.close()
+            self._system = None

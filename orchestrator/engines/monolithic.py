@@ -1,0 +1,339 @@
+"""The monolithic reference engine: Eq. (11) assembled from the kernels and integrated directly.
+
+The co-simulation and this engine share every piece of physics (``fmus.vehicle.kernel``,
+``fmus.bridge.kernel``, ``fmus.newmark``, the train layout, the wheel–rail interface); they differ
+only in how the vehicle–bridge coupling is solved. Here it is solved exactly, every step.
+
+Equations at the step end ``t_{n+1}`` (signs of ``docs/design.md``). Per car ``i``, free DOFs
+``x_i`` (15), wheelset motion ``u_w = R_i q + r`` (``R_i``: the bridge's contact rows of its four
+wheelsets, 12 × n_b; ``r``: the irregularity at the contacts)::
+
+    M_v ẍ_i + C_v ẋ_i + K_v x_i + K_vw R_i q + C_vw R_i q̇ = −K_vw r − C_vw v r'
+
+and the bridge, carrying the wheelset masses ``W = diag(m_w, J_w, m_w)`` (Eq. 12a)::
+
+    (M_b + Σ R_iᵀ W R_i) q̈ + C_b q̇ + K_b q = Σ R_iᵀ (σ F_s,i − W v² r'')
+
+with ``F_s = f_static + K_fv x + C_fv ẋ + K_fw u_w + C_fw u̇_w`` (the vehicle's wheel loads without
+the wheelset inertia) and ``σ = (+1, +1, −1)`` per wheelset (``Fz`` is positive down, ``z`` up).
+The matrices change with the contact positions but not with the sample, so one step serves a
+whole batch of irregularity samples (the batch is the last axis of every state array).
+
+Newmark average acceleration turns each step into ``S(t_{n+1}) [x; q] = rhs``. The vehicle block of
+``S`` is constant and block diagonal, so it is eliminated once (Schur complement)::
+
+    (K̂_b + Σ R_iᵀ G_i R_i) q = rhs_b − Σ R_iᵀ E_i rhs_v,i,    x_i = A_i⁻¹ (rhs_v,i − B_i R_i q)
+
+with per-car constants ``A_i = K_v + a0 M_v + a1 C_v``, ``B_i = K_vw + a1 C_vw``,
+``E_i = −σ (K_fv + a1 C_fv) A_i⁻¹`` and ``G_i = a0 W − σ (K_fw + a1 C_fw) − E_i B_i``: a step costs
+one dense solve of the bridge's size.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from fmus.bridge.kernel import BridgeKernel, BridgeParams
+from fmus.newmark import NewmarkCoefficients
+from fmus.vehicle.kernel import DOF_NAMES, VehicleParams, vehicle_matrices
+
+from ..coupling.interface import WheelRailInterface
+from ..coupling.layout import time_grid, train_layout
+from ..coupling.observers import channel_catalogue
+from ..config.study import Study
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["MonolithicEngine"]
+
+#: σ per wheelset component (y, roll, z): the load a wheelset puts on the deck along its DOF is σ·F.
+_SIGMA = np.tile([1.0, 1.0, -1.0], 4)
+_MONITORS = ("z", "az", "y", "ay", "roll")
+
+
+class _Recording:
+    """Where each selected channel comes from, and the arrays it is written into."""
+
+    def __init__(self, channels, n_cars, n_points, n_batch):
+        self.names = list(channels)
+        self.data = np.zeros((len(self.names), n_points, n_batch))
+        self.bridge, self.vehicle, self.forces = [], [], []
+        dof = {name.replace("[", "").replace("]", ""): j for j, name in enumerate(DOF_NAMES)}
+        for row, name in enumerate(self.names):
+            parts = name.split(".")
+            if parts[0] == "bridge":  # bridge.span{s}.mid.{q}
+                span = int(parts[1][4:]) - 1
+                self.bridge.append((row, span, _MONITORS.index(parts[3])))
+            elif parts[1].startswith("wheelset"):  # car{i}.wheelset{k}.{Fy|Mx|Fz}
+                car, k = int(parts[0][3:]) - 1, int(parts[1][8:]) - 1
+                self.forces.append((row, car, 3 * k + ("Fy", "Mx", "Fz").index(parts[2])))
+            else:  # car{i}.{body|bogie1|bogie2}.{q} or .a{q}
+                car = int(parts[0][3:]) - 1
+                q = parts[2]
+                accel = q.startswith("a") and q[1:] in ("y", "roll", "yaw", "z", "pitch")
+                j = dof[f"{parts[1]}.{q[1:] if accel else q}"]
+                self.vehicle.append((row, car, j, accel))
+        self.need_forces = bool(self.forces)
+
+
+class MonolithicEngine:
+    """The ``"monolithic"`` engine: the coupled train–bridge equations solved as one system.
+
+    Parameters
+    ----------
+    study : Study
+    batch_size : int
+        Largest number of samples integrated together by :meth:`run_batch` (memory bound:
+        about ``8 · n_channels · n_points · batch_size`` bytes of recordings).
+    chunk_steps : int
+        Time steps of irregularity precomputed at once per sample.
+    """
+
+    name = "monolithic"
+    #: Every term of the equations above is linear in ``(r, v r', v² r'')`` with matrices that do
+    #: not depend on the sample (wheels never leave the rail, linear suspensions and contact):
+    #: what ``trainbridge pem`` relies on, and checks by superposition on every run.
+    linear_in_irregularity = True
+
+    def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024,
+                 **_ignored):
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be a positive integer, got {batch_size}")
+        self.study = study
+        self.batch_size = int(batch_size)
+        self.chunk_steps = int(chunk_steps)
+        self.layout = train_layout(study.train.cars)
+        self.grid = time_grid(study, self.layout)
+        self.n_cars = study.train.n_cars
+        self.catalogue = channel_catalogue(self.n_cars, study.bridge.n_spans)
+        self.channels = study.output.select(list(self.catalogue))
+        self.coefficients = NewmarkCoefficients(self.grid.h)
+        self._assemble()
+
+    # ------------------------------------------------------------------ matrices
+
+    def _assemble(self):
+        c = self.coefficients
+        cars = [VehicleParams(**dict(car)) for car in self.study.train.cars]
+        mats = [vehicle_matrices(p) for p in cars]
+        self.vehicle = mats
+        stack = lambda name: np.stack([getattr(m, name) for m in mats])  # noqa: E731
+        self.M_v, self.C_v, self.K_v = stack("M"), stack("C"), stack("K")
+        self.K_vw, self.C_vw = stack("K_vw"), stack("C_vw")
+        self.K_fv, self.C_fv = stack("K_fv"), stack("C_fv")
+        self.K_fw, self.C_fw = stack("K_fw"), stack("C_fw")
+        self.f_static = stack("f_static")  # (n_cars, 12)
+        self.inertia = stack("inertia")  # (n_cars, 12): m_w, J_w, m_w per wheelset
+        self.inertia_sign = stack("inertia_sign")
+        sig = _SIGMA[None, :, None]
+
+        A = self.K_v + c.a0 * self.M_v + c.a1 * self.C_v
+        self.A_inv = np.linalg.inv(A)
+        self.B = self.K_vw + c.a1 * self.C_vw  # (n_cars, 15, 12)
+        B_bv = -sig * (self.K_fv + c.a1 * self.C_fv)  # (n_cars, 12, 15)
+        self.E = B_bv @ self.A_inv
+        W = np.einsum("ij,jk->ijk", self.inertia, np.eye(12))
+        self.W_diag = self.inertia
+        self.G = c.a0 * W - sig * (self.K_fw + c.a1 * self.C_fw) - self.E @ self.B
+        self.sigma_Kfw = sig * self.K_fw
+        self.sigma_Cfw = sig * self.C_fw
+        self.sigma_Cfv = sig * self.C_fv
+        self.sigma_fst = _SIGMA[None, :] * self.f_static
+
+        params = BridgeParams(**self.study.bridge.fmu_parameters())
+        self.bridge = BridgeKernel(params, n_contacts=self.layout.n_contacts, h=self.grid.h)
+        self.M_b, self.C_b, self.K_b = self.bridge.matrices()
+        self.K_hat_b = c.effective_matrix(self.M_b, self.C_b, self.K_b)
+        self.n_b = self.M_b.shape[0]
+        mon = self.bridge.monitor_rows()
+        self.monitor_rows = np.stack([mon.z, mon.y, mon.roll])  # (3, n_spans, n_b)
+
+    def _rows(self, x):
+        """Contact rows at positions ``x`` (n_contacts,) as (n_cars, 12, n_b); None if all off."""
+        if np.all((x < 0.0) | (x > self.study.bridge.length)):
+            return None
+        rows = self.bridge.contact_rows(x)
+        R = np.stack([rows.y, rows.roll, rows.z], axis=1)  # (n_contacts, 3, n_b)
+        return R.reshape(self.n_cars, 12, self.n_b)
+
+    # ------------------------------------------------------------------ running
+
+    def run(self, irregularity=None, progress=None):
+        """One run (``irregularity=None``: smooth rail); returns a ``RunResult``."""
+        from .registry import RunResult
+
+        wall0 = time.perf_counter()
+        histories = self.run_batch([irregularity], progress=progress)
+        wall = time.perf_counter() - wall0
+        return RunResult(
+            time=self.grid.times, front_position=self.grid.front_positions,
+            channels={name: histories[name][0] for name in self.channels},
+            units={name: self.catalogue[name].unit for name in self.channels},
+            descriptions={name: self.catalogue[name].description for name in self.channels},
+            wall_time=wall,
+            meta={"engine": self.name, "coupling": "monolithic", "h": self.grid.h,
+                  "n_steps": self.grid.n_steps})
+
+    def run_batch(self, irregularities, progress=None, channels=None):
+        """Many samples at once.
+
+        Parameters
+        ----------
+        irregularities : sequence of TrackIrregularity or None
+            One per sample (``None``: smooth rail).
+        progress : callable, optional
+            ``progress(n_samples_done)`` after each batch.
+        channels : sequence of str, optional
+            Channels to record (default: the study's output selection).
+
+        Returns
+        -------
+        dict of str to ndarray, each shape (n_samples, n_points)
+        """
+        channels = list(self.channels if channels is None else channels)
+        unknown = [c for c in channels if c not in self.catalogue]
+        if unknown:
+            raise ValueError(f"unknown channel {unknown[0]!r}")
+        irregularities = list(irregularities)
+        out = {name: np.empty((len(irregularities), self.grid.n_points)) for name in channels}
+        for start in range(0, len(irregularities), self.batch_size):
+            part = irregularities[start:start + self.batch_size]
+            rec = self._integrate(part, channels)
+            for j, name in enumerate(channels):
+                out[name][start:start + len(part)] = rec.data[j].T
+            if progress is not None:
+                progress(start + len(part))
+        return out
+
+    def _irregularity_block(self, irregularities, n0, n1):
+        """``(r, v r', v² r'')`` at steps ``n0..n1-1``, sample-major.
+
+        Returns
+        -------
+        ndarray, shape (n_batch, n1-n0, 3, n_contacts, 3)
+            Sample, step, (r, v r', v² r''), contact, field (y, θ, z). Sample-major so that each
+            sample is written contiguously; :meth:`_integrate` takes one step's slice and puts the
+            batch last.
+        """
+        grid = self.grid
+        x0 = grid.x_start + grid.speed * grid.h * n0 - self.layout.contact_offsets
+        v = grid.speed
+        block = np.zeros((len(irregularities), n1 - n0, 3, self.layout.n_contacts, 3))
+        for b, irr in enumerate(irregularities):
+            if irr is None:
+                continue
+            # each (3 fields, n_steps, n_contacts): the wheelsets move uniformly, x = x0 + n v h
+            r, r1, r2 = irr.evaluate_moving(x0, v * grid.h, n1 - n0)
+            for k, (arr, scale) in enumerate(((r, 1.0), (r1, v), (r2, v * v))):
+                np.multiply(np.moveaxis(arr, 0, -1), scale, out=block[b, :, k])
+        if not np.all(np.isfinite(block)):
+            raise ValueError("the irregularity evaluated to non-finite values")
+        return block
+
+    def _block_steps(self, n_batch):
+        """Steps per irregularity block: about 32 MB of block whatever the batch size."""
+        per_step = 3 * self.layout.n_contacts * 3 * 8 * n_batch
+        return int(max(16, min(self.chunk_steps, (32 << 20) // per_step)))
+
+    def _integrate(self, irregularities, channels):
+        c = self.coefficients
+        grid = self.grid
+        n_batch = len(irregularities)
+        nc, nb = self.n_cars, self.n_b
+        rec = _Recording(channels, nc, grid.n_points, n_batch)
+        x = np.zeros((nc, 15, n_batch))
+        xd = np.zeros_like(x)
+        xa = np.zeros_like(x)
+        q = np.zeros((nb, n_batch))
+        qd = np.zeros_like(q)
+        qa = np.zeros_like(q)
+        positions = self.layout.contact_positions(grid.front_positions)
+
+        chunk = self._block_steps(n_batch)
+        block = self._irregularity_block(irregularities, 0, min(chunk, grid.n_points))
+        block_start = 0
+
+        def at(k):
+            """(3, n_cars, 12, n_batch): r, v r', v² r'' at step k (batch last, contiguous)."""
+            part = block[:, k - block_start].reshape(n_batch, 3, nc, 12)
+            return np.ascontiguousarray(np.moveaxis(part, 0, -1))
+
+        # Initial state: vehicles at rest in static equilibrium on a smooth rigid track, the
+        # bridge at rest; the acceleration satisfies the equations at t_0 (the train starts off
+        # the bridge, so the bridge is unloaded).
+        R0 = self._rows(positions[0])
+        if R0 is not None:
+            raise ValueError("the train must start off the bridge (run_in and transition_length)")
+        irr = at(0)
+        r, vr1 = irr[0], irr[1]
+        f0 = -(self.K_vw @ r) - (self.C_vw @ vr1)
+        xa[:] = np.linalg.solve(self.M_v, f0)
+        self._record(rec, 0, x, xa, q, qa, None, irr, xd, qd)
+
+        for n in range(grid.n_steps):
+            k = n + 1
+            if k - block_start >= block.shape[1]:
+                block_start = k
+                block = self._irregularity_block(
+                    irregularities, k, min(k + chunk, grid.n_points))
+            irr = at(k)
+            r, vr1, v2r2 = irr[0], irr[1], irr[2]
+            R = self._rows(positions[k])
+            hm_v = c.a0 * x + c.a2 * xd + c.a3 * xa
+            hc_v = c.a1 * x + c.a4 * xd + c.a5 * xa
+            rhs_v = (self.M_v @ hm_v + self.C_v @ hc_v - self.K_vw @ r - self.C_vw @ vr1)
+            if R is None:
+                q_new = np.linalg.solve(self.K_hat_b,
+                                        self.M_b @ (c.a0 * q + c.a2 * qd + c.a3 * qa)
+                                        + self.C_b @ (c.a1 * q + c.a4 * qd + c.a5 * qa))
+                x_new = self.A_inv @ rhs_v
+            else:
+                hm_b = c.a0 * q + c.a2 * qd + c.a3 * qa
+                hc_b = c.a1 * q + c.a4 * qd + c.a5 * qa
+                R2 = R.reshape(-1, nb)
+                R_hc = (R2 @ hc_b).reshape(nc, 12, n_batch)
+                R_hm = (R2 @ hm_b).reshape(nc, 12, n_batch)
+                rhs_v += self.C_vw @ R_hc
+                w = (self.sigma_fst[:, :, None] + self.sigma_Kfw @ r + self.sigma_Cfw @ vr1
+                     - self.W_diag[:, :, None] * (v2r2 - R_hm)
+                     - self.sigma_Cfv @ hc_v - self.sigma_Cfw @ R_hc
+                     - self.E @ rhs_v)
+                rhs_q = R2.T @ w.reshape(-1, n_batch) + self.M_b @ hm_b + self.C_b @ hc_b
+                S = self.K_hat_b + R2.T @ (self.G @ R).reshape(-1, nb)
+                q_new = np.linalg.solve(S, rhs_q)
+                x_new = self.A_inv @ (rhs_v - self.B @ (R2 @ q_new).reshape(nc, 12, n_batch))
+            c.update(x_new, x, xd, xa)
+            c.update(q_new, q, qd, qa)
+            self._record(rec, k, x, xa, q, qa, R, irr, xd, qd)
+        return rec
+
+    def _record(self, rec, k, x, xa, q, qa, R, irr, xd, qd):
+        data = rec.data
+        if rec.bridge:
+            mon_q = self.monitor_rows @ q  # (3, n_spans, n_batch): z, y, roll
+            mon_a = self.monitor_rows @ qa
+            by_kind = {0: mon_q[0], 1: mon_a[0], 2: mon_q[1], 3: mon_a[1], 4: mon_q[2]}
+            for row, span, kind in rec.bridge:
+                data[row, k] = by_kind[kind][span]
+        for row, car, j, accel in rec.vehicle:
+            data[row, k] = (xa if accel else x)[car, j]
+        if rec.need_forces:
+            r, vr1, v2r2 = irr[0], irr[1], irr[2]
+            if R is None:
+                u, ud, ua = r, vr1, v2r2
+            else:
+                R2 = R.reshape(-1, self.n_b)
+                shape = r.shape
+                u = (R2 @ q).reshape(shape) + r
+                ud = (R2 @ qd).reshape(shape) + vr1
+                ua = (R2 @ qa).reshape(shape) + v2r2
+            F = (self.f_static[:, :, None] + self.K_fv @ x + self.C_fv @ xd + self.K_fw @ u
+                 + self.C_fw @ ud + (self.inertia_sign * self.inertia)[:, :, None] * ua)
+            for row, car, j in rec.forces:
+                data[row, k] = F[car, j]
+
+    def close(self):
+        """Nothing to free (kept for the engine protocol)."""

@@ -1,0 +1,264 @@
+"""Export a result file to CSV or MATLAB, and summarise it (``trainbridge export``, ``info``).
+
+What is exported, for each selected channel (``fnmatch`` patterns over the file's channels):
+
+* the time histories of every sample, with ``time`` [s] and ``front_position`` [m];
+* the moments ``mean`` and ``std`` (PDEM and MCS files);
+* the GPDEE density at chosen train-front positions (PDEM files with a density), read at the
+  stored instant nearest to each position;
+* the extreme-value table: each limit with ``P(W > limit)`` from the extreme-value density and
+  from the samples, and the extreme value's density and distribution.
+
+CSV (:func:`export_csv`) writes one directory: ``<channel>_samples.csv`` (columns ``time``,
+``front_position``, ``sample_0`` …), ``moments.csv`` (``time``, ``front_position``,
+``<channel>_mean``, ``<channel>_std`` …), ``<channel>_pdf.csv`` (``<channel>`` grid, then one
+column per position), ``<channel>_extreme.csv`` (``grid``, ``pdf``, ``cdf``) and
+``extremes.csv`` (one row per channel and limit). MAT (:func:`export_mat`, ``scipy.io.savemat``)
+writes one file with the variables ``time``, ``front_position``, ``study`` (TOML text) and a
+struct ``channels`` with one field per channel (dots replaced by underscores; its ``name``
+field holds the original name).
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+from collections.abc import Sequence
+from fnmatch import fnmatchcase
+from pathlib import Path
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["read_export", "export_csv", "export_mat", "result_info", "mat_name"]
+
+
+def mat_name(channel: str) -> str:
+    """A MATLAB field name for a channel: ``"car1.body.az"`` → ``"car1_body_az"``."""
+    return channel.replace(".", "_")
+
+
+def read_export(path: str | Path, channels: Sequence[str] | None = None,
+                positions: Sequence[float] | None = None) -> dict:
+    """Everything :func:`export_csv` and :func:`export_mat` write, read from a result file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A result file of any command (run, pdem, mcs).
+    channels : sequence of str, optional
+        Channel names or ``fnmatch`` patterns (default: every channel).
+    positions : sequence of float, optional
+        Train-front positions [m] of the exported densities (default: the figures'
+        :func:`orchestrator.report.figures.slice_positions`).
+
+    Returns
+    -------
+    dict
+        ``time``, ``front_position``, ``study``, ``method`` and ``channels``: name → dict with
+        ``unit``, ``description``, ``samples`` ``(n_samples, n_steps)`` and, when present,
+        ``mean``, ``std``, ``pdf_grid``, ``pdf_positions`` (the stored instants' front
+        positions), ``pdf`` ``(n_grid, n_positions)``, ``extreme`` (``grid``, ``pdf``, ``cdf``,
+        ``limits``, ``labels``, ``exceedance``, ``exceedance_samples``, ``mean``, ``std``).
+
+    Raises
+    ------
+    ValueError
+        A pattern matches no channel of the file.
+    """
+    import h5py
+
+    from ..report.figures import slice_positions
+
+    with h5py.File(path, "r") as f:
+        available = list(f["channels"])
+        if channels is None:
+            names = available
+        else:
+            names = []
+            for pattern in channels:
+                hits = [n for n in available if fnmatchcase(n, pattern)]
+                if not hits:
+                    raise ValueError(f"--channels: {pattern!r} matches no channel of {path} "
+                                     f"(it has {', '.join(available[:4])}, ...)")
+                names += [n for n in hits if n not in names]
+        front = f["front_position"][()]
+        out = {"time": f["time"][()], "front_position": front,
+               "study": str(f.attrs.get("study", "")),
+               "method": str(f.attrs.get("method", "run")), "channels": {}}
+        bridge_length = None
+        try:
+            import tomllib
+
+            bridge = tomllib.loads(out["study"]).get("bridge", {})
+            bridge_length = float(bridge["n_spans"]) * float(bridge["span_length"])
+        except (KeyError, TypeError, ValueError):
+            pass
+        wanted = None if positions is None else np.asarray(positions, dtype=float)
+        for name in names:
+            g = f[f"channels/{name}"]
+            ch: dict = {"unit": str(g.attrs.get("unit", "")),
+                        "description": str(g.attrs.get("description", "")),
+                        "samples": g["samples"][()]}
+            for key in ("mean", "std"):
+                if key in g:
+                    ch[key] = g[key][()]
+            if "pdf" in g:
+                xs = g["pdf_front_position"][()]
+                pos = slice_positions(front, bridge_length=bridge_length) if wanted is None \
+                    else wanted
+                rows = [int(np.argmin(np.abs(xs - x))) for x in pos]
+                ch["pdf_grid"] = g["pdf_grid"][()]
+                ch["pdf_positions"] = xs[rows]
+                ch["pdf"] = g["pdf"][()][rows].T
+            if "extreme" in g:
+                e = g["extreme"]
+                ch["extreme"] = {k: e[k][()] for k in ("grid", "pdf", "cdf", "limits",
+                                                       "exceedance", "exceedance_samples")
+                                 if k in e}
+                ch["extreme"]["labels"] = [s for s in str(e["limits"].attrs.get("labels", ""))
+                                           .split(";") if s]
+                ch["extreme"]["mean"] = float(e.attrs.get("mean", np.nan))
+                ch["extreme"]["std"] = float(e.attrs.get("std", np.nan))
+            out["channels"][name] = ch
+    return out
+
+
+def _write_csv(path: Path, header: Sequence[str], columns: Sequence[np.ndarray]) -> Path:
+    data = np.column_stack([np.asarray(c, dtype=float) for c in columns])
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows(data.tolist())
+    return path
+
+
+def export_csv(path: str | Path, out_dir: str | Path, channels: Sequence[str] | None = None,
+               positions: Sequence[float] | None = None) -> list[Path]:
+    """Write a result file as CSV files into ``out_dir`` (layout: module docstring).
+
+    Values are written with Python's shortest round-trip representation (no loss).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    data = read_export(path, channels, positions)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t, x = data["time"], data["front_position"]
+    written = []
+    moments_header, moments_cols = ["time", "front_position"], [t, x]
+    table = []
+    for name, ch in data["channels"].items():
+        s = ch["samples"]
+        written.append(_write_csv(out / f"{name}_samples.csv",
+                                  ["time", "front_position"]
+                                  + [f"sample_{q}" for q in range(s.shape[0])], [t, x, *s]))
+        if "mean" in ch:
+            moments_header += [f"{name}_mean", f"{name}_std"]
+            moments_cols += [ch["mean"], ch["std"]]
+        if "pdf" in ch:
+            header = [name] + [f"pdf_front_{p:.3f}m" for p in ch["pdf_positions"]]
+            written.append(_write_csv(out / f"{name}_pdf.csv", header,
+                                      [ch["pdf_grid"], *ch["pdf"].T]))
+        ev = ch.get("extreme")
+        if ev is not None:
+            written.append(_write_csv(out / f"{name}_extreme.csv", ["grid", "pdf", "cdf"],
+                                      [ev["grid"], ev["pdf"], ev["cdf"]]))
+            for j, limit in enumerate(ev["limits"]):
+                table.append([name, ch["unit"], ev["labels"][j] if j < len(ev["labels"]) else "",
+                              repr(float(limit)), repr(float(ev["exceedance"][j])),
+                              repr(float(ev["exceedance_samples"][j])), repr(ev["mean"]),
+                              repr(ev["std"])])
+    if len(moments_cols) > 2:
+        written.append(_write_csv(out / "moments.csv", moments_header, moments_cols))
+    if table:
+        p = out / "extremes.csv"
+        with p.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["channel", "unit", "limit_label", "limit", "exceedance",
+                             "exceedance_samples", "extreme_mean", "extreme_std"])
+            writer.writerows(table)
+        written.append(p)
+    logger.info("wrote %d CSV files to %s", len(written), out)
+    return written
+
+
+def export_mat(path: str | Path, out_file: str | Path, channels: Sequence[str] | None = None,
+               positions: Sequence[float] | None = None) -> Path:
+    """Write a result file as one MATLAB ``.mat`` file (``scipy.io.savemat``, format 5).
+
+    Returns
+    -------
+    Path
+    """
+    from scipy.io import savemat
+
+    data = read_export(path, channels, positions)
+    structs = {}
+    for name, ch in data["channels"].items():
+        entry = {k: v for k, v in ch.items() if k != "extreme"}
+        entry["name"] = name
+        if "extreme" in ch:
+            ev = dict(ch["extreme"])
+            ev["labels"] = np.array(ev["labels"], dtype=object)
+            entry["extreme"] = ev
+        structs[mat_name(name)] = entry
+    target = Path(out_file)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    savemat(target, {"time": data["time"], "front_position": data["front_position"],
+                     "study": data["study"], "method": data["method"], "channels": structs},
+            do_compression=True, oned_as="column")
+    logger.info("wrote %s", target)
+    return target
+
+
+def result_info(path: str | Path) -> dict:
+    """A summary of a result file: study, method, channels with their datasets, wall times.
+
+    Returns
+    -------
+    dict
+        ``path``, ``size_bytes``, ``version``, ``method`` (``run`` for a single run),
+        ``engine``, ``coupling``, ``point_set``, ``n_samples``, ``done``, ``n_steps``,
+        ``duration_s``, ``study`` (speed, cars, spans, irregularity, PSD), ``wall_time``,
+        ``samples_wall_time``, ``statistics_wall_time`` [s] (NaN if absent) and ``channels``:
+        name → {``unit``, ``datasets``: {name: shape}}.
+    """
+    import tomllib
+
+    import h5py
+
+    p = Path(path)
+    with h5py.File(p, "r") as f:
+        a = f.attrs
+        try:
+            study = tomllib.loads(str(a.get("study", "")))
+        except tomllib.TOMLDecodeError:
+            study = {}
+        train, track, bridge = (study.get(k, {}) for k in ("train", "track", "bridge"))
+        t = f["time"][()]
+        channels = {}
+        for name, g in f["channels"].items():
+            sets = {}
+            g.visititems(lambda key, obj: sets.__setitem__(key, tuple(obj.shape))
+                         if isinstance(obj, h5py.Dataset) else None)
+            channels[name] = {"unit": str(g.attrs.get("unit", "")), "datasets": sets}
+        done = f["done"][()] if "done" in f else np.ones(1, dtype=bool)
+        return {
+            "path": str(p), "size_bytes": p.stat().st_size,
+            "version": str(a.get("version", "")), "method": str(a.get("method", "run")),
+            "engine": str(a.get("engine", "")), "coupling": str(a.get("coupling", "")),
+            "point_set": str(a.get("point_set", "")),
+            "n_samples": int(done.size), "done": int(done.sum()),
+            "n_steps": int(t.size), "duration_s": float(t[-1] - t[0]) if t.size else 0.0,
+            "study": {"speed_kmh": train.get("speed_kmh"), "cars": train.get("cars"),
+                      "n_spans": bridge.get("n_spans"), "span_length": bridge.get("span_length"),
+                      "irregularity": track.get("irregularity"), "psd": track.get("psd")},
+            **{key: float(a.get(key, np.nan))
+               for key in ("wall_time", "samples_wall_time", "statistics_wall_time")},
+            "channels": channels,
+        }

@@ -1,0 +1,1 @@
+"""Figures: time histories of one run and the stochastic figures (densities, moments, extreme values)."""
