@@ -134,7 +134,7 @@ def maxima_quantiles(pdem_path: Path, mcs: dict, n_boot: int = 1000) -> dict:
 def density_l1(pdem_path: Path, mcs: dict, n_slices: int = 4) -> dict:
     """L1 distance ``∫ |p_GPDEE − p_hist| dx`` at the Figs. 4–6 slice instants, and the same for
     two halves of the MCS (its own noise)."""
-    from orchestrator.report.figures import slice_positions
+    from orchestrator.io.export import slice_positions
 
     out: dict = {}
     with h5py.File(pdem_path, "r") as fp:
@@ -185,7 +185,7 @@ def gaussian_mcs(rf, res: Path, n_samples: int, seed: int = 0, n_check: int = 8)
         ``slices`` (channel → (n_samples, n_slices)) at ``slice_steps`` (the Figs. 4–6 slice
         instants on the pdf decimation grid), ``seconds``, ``check``.
     """
-    from orchestrator.report.figures import slice_positions
+    from orchestrator.io.export import slice_positions
     from orchestrator.coupling.interface import irregularity_model
     from orchestrator.engines.monolithic import MonolithicEngine
     from orchestrator.analysis.pem import pem_moments

@@ -1,9 +1,11 @@
-"""The layers between the top-level packages, checked with import-linter (``.importlinter``).
+"""The layers between the top-level packages and inside ``orchestrator``, checked with
+import-linter (``.importlinter``).
 
-``pdem`` and ``fmus`` never import ``orchestrator``; ``pdem`` never imports ``fmus``. The first test
-runs ``lint-imports`` on the source tree, as CI does; the second plants a violation in a copy of the
-tree and checks that the contracts catch it, so the first cannot pass because the contracts check
-nothing.
+``pdem`` and ``fmus`` never import ``orchestrator``; ``pdem`` never imports ``fmus``; inside
+``orchestrator`` the subpackages form layers (``cli`` → ``analysis`` → ``config`` | ``report`` →
+``engines`` → ``fmi`` → ``coupling`` → ``io`` → ``errors``). The first test runs ``lint-imports`` on
+the source tree, as CI does; the second plants a violation in a copy of the tree and checks that
+the contracts catch it, so the first cannot pass because the contracts check nothing.
 """
 
 import os
@@ -33,12 +35,19 @@ def _lint_imports(cwd: Path) -> subprocess.CompletedProcess:
 def test_source_tree_keeps_the_layers():
     run = _lint_imports(ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "2 kept, 0 broken" in run.stdout
+    assert "3 kept, 0 broken" in run.stdout
 
 
 @pytest.mark.parametrize("module, line, broken", [
     ("pdem/gpdee.py", "from fmus.newmark import Newmark", "pdem never imports fmus"),
-    ("fmus/newmark.py", "import orchestrator.config.study", "pdem and fmus never import orchestrator"),
+    ("fmus/newmark.py", "import orchestrator.errors", "pdem and fmus never import orchestrator"),
+    # the three upward arrows the reshaping removed, planted back
+    ("orchestrator/fmi/ssp.py", "from orchestrator.engines.registry import ENGINES",
+     "orchestrator's internal layers"),
+    ("orchestrator/coupling/layout.py", "from orchestrator.config.study import load_study",
+     "orchestrator's internal layers"),
+    ("orchestrator/io/results.py", "from orchestrator.report.figures import plot_stochastic",
+     "orchestrator's internal layers"),
 ])
 def test_a_planted_import_inside_a_function_breaks_a_contract(tmp_path, module, line, broken):
     for package in PACKAGES:
@@ -50,4 +59,4 @@ def test_a_planted_import_inside_a_function_breaks_a_contract(tmp_path, module, 
     run = _lint_imports(tmp_path)
     assert run.returncode == 1, run.stdout + run.stderr
     assert f"{broken} BROKEN" in run.stdout, run.stdout
-    assert "1 kept, 1 broken" in run.stdout, run.stdout
+    assert "2 kept, 1 broken" in run.stdout, run.stdout

@@ -25,7 +25,10 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config.study import Study, StudyError
+from ..config.study import Study
+from ..coupling.layout import time_grid
+from ..coupling.observers import channel_catalogue
+from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
 
@@ -126,9 +129,6 @@ def estimate(study: Study, *, n_samples: int = 1, n_dim: int = 0,
     -------
     Estimate
     """
-    from ..coupling.layout import time_grid
-    from ..coupling.observers import channel_catalogue
-
     n_points = time_grid(study).n_points
     recorded = len(study.output.select(list(channel_catalogue(study.train.n_cars,
                                                               study.bridge.n_spans))))

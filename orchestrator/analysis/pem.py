@@ -32,12 +32,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config.study import Study
 from ..coupling.interface import fixed_frequency_model
 from ..coupling.layout import time_grid
 from ..coupling.observers import channel_catalogue
+from ..engines.monolithic import MonolithicEngine
+from ..engines.registry import engine_class
+from ..errors import StudyError
 from ..io.filelock import output_lock, temporary_path
 from ..io.results import ResultWriter, check_replaceable
-from ..config.study import Study, StudyError
+from .stochastic import DEFAULT_CHANNELS, _resolve_channels
 
 logger = logging.getLogger(__name__)
 
@@ -77,8 +81,6 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
     -------
     (setting, reason) or None
     """
-    from ..engines.registry import engine_class
-
     if not study.track.fields:
         return ("track.irregularity", "is 'none': PEM needs a random irregularity "
                                       "(vertical, alignment, cross-level or all)")
@@ -118,8 +120,6 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
         :func:`pem_refusal`, a bad ``n_wavenumbers``, or a failed superposition check.
     """
     from pdem.random_function import pseudo_excitation_moments
-
-    from ..engines.monolithic import MonolithicEngine
 
     refusal = pem_refusal(study)
     if refusal is not None:
@@ -168,8 +168,6 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     -------
     PemOutcome
     """
-    from .stochastic import DEFAULT_CHANNELS, _resolve_channels
-
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("--out", f"must be an HDF5 file name ending in .h5, got {out}")

@@ -66,13 +66,19 @@ from pdem.points import mc_points, point_set
 from pdem.study import DriverConfig, DriverReport, SampleFailureError, WorkerPool, \
     run_samples, weighted_moments
 
-from . import indices
-from ..engines.registry import make_engine
+from ..config.study import Study
+from ..coupling import indices
 from ..coupling.interface import irregularity_model
-from ..coupling.layout import time_grid
+from ..coupling.layout import time_grid, train_layout
 from ..coupling.observers import channel_catalogue
+from ..engines.registry import engine_class, make_engine
+from ..errors import StudyError
+from ..fmi.locate import fmu_record, locate_fmus
+from ..fmi.vehicle_fmus import vehicle_plan
+from ..io.filelock import check_output_folder, output_lock
 from ..io.results import ResultFileError, ResultWriter
-from ..config.study import Study, StudyError
+from ..report.figures import plot_stochastic
+from .budget import check_budget, estimate, step_setting
 
 logger = logging.getLogger(__name__)
 
@@ -97,7 +103,7 @@ __all__ = [
 DEFAULT_CHANNELS: tuple[str, ...] = ("bridge.span1.mid.az", "bridge.span1.mid.z",
                                      "car1.body.az", "car1.body.z")
 
-#: The running-safety and comfort indices of car 1 analysed by default (:mod:`orchestrator.analysis.indices`).
+#: The running-safety and comfort indices of car 1 analysed by default (:mod:`orchestrator.coupling.indices`).
 DEFAULT_INDEX_CHANNELS: tuple[str, ...] = (
     "car1.wheelset*.Q_over_P", "car1.wheelset*.unloading", "car1.wheelset*.lateral_force",
     "car1.body.sperling_z", "car1.body.sperling_y", "car1.body.comfort")
@@ -114,7 +120,7 @@ EUROCODE_LIMITS: dict[str, tuple[tuple[str, float], ...]] = {
 
 def channel_limits(name: str, study: Study | None = None) -> tuple[tuple[str, float], ...]:
     """Limits applying to a channel (empty if none): :data:`EUROCODE_LIMITS`, then the
-    indices' (:func:`orchestrator.analysis.indices.index_limits`; the lateral force's needs ``study``)."""
+    indices' (:func:`orchestrator.coupling.indices.index_limits`; the lateral force's needs ``study``)."""
     for pattern, limits in EUROCODE_LIMITS.items():
         if fnmatchcase(name, pattern):
             return limits
@@ -151,7 +157,7 @@ class StochasticSettings:
     densities : tuple of str, optional
         Channel names or patterns whose density is solved with the GPDEE (the others get their
         moments and extreme values only); default: every channel except the derived indices
-        (:mod:`orchestrator.analysis.indices`), which get a density only when named here.
+        (:mod:`orchestrator.coupling.indices`), which get a density only when named here.
     batch_size : int, optional
         Samples per task; default 1 for the co-simulation, and for the monolithic engine
         ``min(50, ceil(n / workers))`` so that every worker gets work.
@@ -256,7 +262,7 @@ class TrainBridgeModel:
     engine : str
         ``"cosim"`` or ``"monolithic"``.
     channels : sequence of str
-        Recorded channels and derived indices (:mod:`orchestrator.analysis.indices`, computed from the
+        Recorded channels and derived indices (:mod:`orchestrator.coupling.indices`, computed from the
         recorded histories after each run).
     fmu_dir : str, optional
     """
@@ -309,8 +315,6 @@ class TrainBridgeFactory:
     fmu_dir: str | None = None
 
     def __call__(self) -> TrainBridgeModel:
-        from ..engines.registry import engine_class
-
         cls = BatchedTrainBridgeModel if hasattr(engine_class(self.engine), "run_batch") \
             else TrainBridgeModel
         return cls(self.study, self.engine, self.channels, self.fmu_dir)
@@ -409,10 +413,6 @@ def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
 
 def _vehicle_fmu_label(study: Study, fmu_dir: str | None) -> str:
     """The vehicle FMUs the co-simulation will run (``VehiclePlan.label``), checked now."""
-    from ..engines.registry import locate_fmus
-    from ..coupling.layout import train_layout
-    from ..fmi.vehicle_fmus import vehicle_plan
-
     vehicle, _ = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
                              n_contacts=train_layout(study.train.cars).n_contacts,
                              fmi=study.engine.fmi)
@@ -425,9 +425,6 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
 
     ``setting`` is ``--points`` for PDEM (every history kept, the GPDEE reads them) and
     ``--samples`` for MCS (histories of the first ``keep_samples``, statistics streamed)."""
-    from .budget import check_budget, estimate, step_setting
-    from ..io.filelock import check_output_folder
-
     check_output_folder(out, "--out")
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
@@ -555,9 +552,6 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
          settings: StochasticSettings | None, overwrite: bool, progress: bool,
          pool=None) -> StochasticOutcome:
     """Check everything that can be checked, then run under the output's lock."""
-    from ..engines.registry import fmu_record
-    from ..io.filelock import check_output_folder, output_lock
-
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
@@ -568,7 +562,8 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     if figures is not None:
         check_figure_folder(figures, "--figures")
     check_output_folder(path, "--out")
-    meta = dict(meta, fmus=fmu_record(study, engine, settings.fmu_dir))
+    fmus = fmu_record(study, settings.fmu_dir) if engine_class(engine).runs_fmus else "[]"
+    meta = dict(meta, fmus=fmus)
     with output_lock(path, "--out"):
         return _run_locked(study, method, points, probabilities, meta, engine=engine,
                            workers=workers, scheduler=scheduler, out=out, figures=figures,
@@ -577,8 +572,6 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
 
 def check_figure_folder(folder, setting: str) -> Path:
     """Refuse, before any computation, a figure folder that is a file or cannot be made."""
-    from ..io.filelock import check_output_folder
-
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise StudyError(setting, f"{folder} is an existing file, not a folder for figures")
@@ -666,8 +659,6 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
         if own_pool:
             pool.close()
     if figures is not None:
-        from ..report.figures import plot_stochastic
-
         outcome.figures = plot_stochastic(path, figures)
     return outcome
 

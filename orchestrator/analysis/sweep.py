@@ -31,7 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config.study import IRREGULARITY_CASES, Study, StudyError
+from ..config.study import IRREGULARITY_CASES, Study
+from ..errors import StudyError
+from .stochastic import StochasticSettings, run_pdem
 
 logger = logging.getLogger(__name__)
 
@@ -207,8 +209,6 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     -------
     SweepOutcome
     """
-    from .stochastic import StochasticSettings
-
     speeds = [float(v) for v in speeds_kmh]
     for case in cases:
         if case not in IRREGULARITY_CASES or case == "none":
@@ -344,8 +344,6 @@ def _run_studies(study: Study, out: Path, speeds, cases, settings, results: dict
                  fig8: dict, options: dict) -> int:
     """Run (or resume) every study of the sweep and summarise it into ``results``; returns
     the samples computed."""
-    from .stochastic import run_pdem
-
     computed = 0
     for case in cases:
         per_case = {name: {"mean_of_max": [], "std_of_max": []} for name in settings.channels}

@@ -17,7 +17,9 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from ..config.study import StudyError, load_study
+from ..config.study import load_study
+
+from ..errors import StudyError
 
 __all__ = ["main", "build_parser", "COMMAND_MODULES", "add_study_arguments", "study_from_args",
            "InputError"]

@@ -11,10 +11,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..engines.registry import RunResult, make_engine
+from ..engines.registry import engine_class, make_engine
+from ..engines.result import RunResult
 from ..coupling.interface import irregularity_sample
 from ..io.results import check_replaceable, write_run
-from ..config.study import Study, StudyError
+from ..config.study import Study
+from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
 
@@ -66,7 +68,7 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
         missing or damaged; the run would not fit in memory (the estimate is named).
     """
     from ..analysis.budget import check_budget, estimate, step_setting
-    from ..engines.registry import fmu_record
+    from ..fmi.locate import fmu_record
     from ..io.filelock import check_output_folder, output_lock
     from ..analysis.stochastic import check_figure_folder
 
@@ -74,7 +76,7 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
     if plot_dir is not None:
         check_figure_folder(plot_dir, "--plot")
     check_budget(estimate(study), steps=step_setting(study), out=path)
-    fmus = fmu_record(study, None, fmu_dir)
+    fmus = fmu_record(study, fmu_dir) if engine_class(study.engine.name).runs_fmus else "[]"
     with output_lock(path, "--out"):
         check_replaceable(path, overwrite)
         return _run_once_locked(study, path, seed, plot_dir, progress, fmu_dir, fmus)

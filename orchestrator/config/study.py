@@ -26,6 +26,11 @@ from typing import Any
 from fmus.vehicle.kernel import PRESETS, VehicleParams
 from pdem.irregularity import PARTITIONS, PLACEMENTS
 
+from ..coupling.algorithms import ALGORITHMS
+from ..coupling.observers import channel_catalogue
+from ..engines.registry import ENGINES
+from ..errors import StudyError
+
 logger = logging.getLogger(__name__)
 
 __all__ = [
@@ -68,14 +73,6 @@ MAX_SPEED_KMH = 600.0
 VEHICLE_FMU_CHOICES = ("auto", "native", "python")
 #: ``[engine] fmi``: the FMI version of the Vehicle and Bridge FMUs the co-simulation runs.
 FMI_VERSIONS = (2, 3)
-
-
-class StudyError(ValueError):
-    """A study setting is invalid; ``setting`` is its dotted name (``"train.speed_kmh"``)."""
-
-    def __init__(self, setting: str, message: str):
-        super().__init__(f"{setting} {message}")
-        self.setting = setting
 
 
 def default_study_text() -> str:
@@ -608,8 +605,6 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
 
     # coupling --------------------------------------------------------------------------------
     cp = data["coupling"]
-    from ..coupling.algorithms import ALGORITHMS  # the registry is the list of allowed names
-
     coupling = CouplingConfig(
         name=_choice(cp, "name", "coupling", tuple(ALGORITHMS)),
         max_iterations=_number(cp, "max_iterations", "coupling", low=2, high=1000,
@@ -627,8 +622,6 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         raise StudyError("output.precision", f"must be 32 or 64 (bits of the stored samples), "
                                              f"got {precision!r}")
     output = OutputConfig(channels=tuple(chans), precision=int(precision))
-    from ..coupling.observers import channel_catalogue
-
     known = list(channel_catalogue(train.n_cars, bridge.n_spans))
     for pattern in chans:
         if not any(fnmatchcase(n, pattern) for n in known):
@@ -638,8 +631,6 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
 
     # engine ----------------------------------------------------------------------------------
     en = data["engine"]
-    from ..engines.registry import ENGINES
-
     fmu_dir = en.get("fmu_dir", "")
     if not isinstance(fmu_dir, str):
         raise StudyError("engine.fmu_dir", f"must be a directory path (text), got {fmu_dir!r}")

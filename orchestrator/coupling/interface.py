@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .layout import TimeGrid, TrainLayout
-from ..config.study import Study
 
 if TYPE_CHECKING:
+    from ..config.study import Study
     from pdem.irregularity import TrackIrregularity
 
 logger = logging.getLogger(__name__)

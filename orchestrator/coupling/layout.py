@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..config.study import Study
+if TYPE_CHECKING:
+    from ..config.study import Study
 
 __all__ = ["TrainLayout", "TimeGrid", "train_layout", "time_grid"]
 

@@ -19,6 +19,7 @@ import math
 import re
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,23 +27,19 @@ from ..coupling.algorithms import make_algorithm
 from ..coupling.interface import OFF_TRACK_X, WheelRailInterface
 from ..coupling.layout import TimeGrid, TrainLayout, time_grid, train_layout
 from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
+from ..coupling.variables import MOTION_SUFFIXES, VEHICLE_OUTPUTS
+from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
-from ..config.study import Study
+from ..fmi.vehicle_fmus import vehicle_plan
+from .result import RunResult
+
+if TYPE_CHECKING:
+    from ..config.study import Study
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CosimSystem", "CosimEngine", "MOTION_SUFFIXES", "VEHICLE_OUTPUTS"]
+__all__ = ["CosimSystem", "CosimEngine"]
 
-#: Rows of a motion block: displacements, rates, accelerations of (y, θ, z).
-MOTION_SUFFIXES = ("y", "roll", "z", "vy", "vroll", "vz", "ay", "aroll", "az")
-_BODY = ("y", "roll", "yaw", "z", "pitch", "ay", "aroll", "ayaw", "az", "apitch")
-#: Vehicle outputs read every step, in buffer order (the first 12 are the loads for the bridge).
-VEHICLE_OUTPUTS = (
-    [f"wheelset[{k}].{f}" for f in ("Fy_s", "Mx_s", "Fz_s") for k in range(1, 5)]
-    + [f"wheelset[{k}].x" for k in range(1, 5)]
-    + [f"wheelset[{k}].{f}" for f in ("Fz", "Fy", "Mx") for k in range(1, 5)]
-    + [f"{b}.{m}" for b in ("body", "bogie[1]", "bogie[2]") for m in _BODY]
-)
 _X_COL = 12
 _FZ_FY_MX = np.array([2, 0, 1])  # rows z, y, θ of a (y, θ, z) block
 _MONITORS = ("z", "az", "y", "ay", "roll")
@@ -402,17 +399,16 @@ class CosimEngine:
     """
 
     name = "cosim"
+    #: It executes FMUs: a result file records which (:func:`orchestrator.fmi.locate.fmu_record`).
+    runs_fmus = True
 
     def __init__(self, study: Study, fmu_dir: str | Path | None = None,
                  coupling: str | None = None):
-        from .registry import locate_fmus
 
         self.study = study
         self.coupling = coupling or study.coupling.name
         self.layout = train_layout(study.train.cars)
         self.grid = time_grid(study, self.layout)
-        from ..fmi.vehicle_fmus import vehicle_plan
-
         self.vehicle_fmu, self.bridge_fmu = locate_fmus(
             fmu_dir or study.engine.fmu_dir or None, n_contacts=self.layout.n_contacts,
             fmi=study.engine.fmi)
@@ -445,8 +441,6 @@ class CosimEngine:
         -------
         RunResult
         """
-        from .registry import RunResult
-
         wall0 = time.perf_counter()
         system = self.system
         cars = self.study.train.cars

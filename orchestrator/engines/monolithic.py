@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,7 +44,10 @@ from fmus.vehicle.kernel import DOF_NAMES, VehicleParams, vehicle_matrices
 from ..coupling.interface import WheelRailInterface
 from ..coupling.layout import time_grid, train_layout
 from ..coupling.observers import channel_catalogue
-from ..config.study import Study
+from .result import RunResult
+
+if TYPE_CHECKING:
+    from ..config.study import Study
 
 logger = logging.getLogger(__name__)
 
@@ -93,6 +97,8 @@ class MonolithicEngine:
     """
 
     name = "monolithic"
+    #: It executes no FMU (the kernels are called in-process).
+    runs_fmus = False
     #: Every term of the equations above is linear in ``(r, v r', v² r'')`` with matrices that do
     #: not depend on the sample (wheels never leave the rail, linear suspensions and contact):
     #: what ``trainbridge pem`` relies on, and checks by superposition on every run.
@@ -163,8 +169,6 @@ class MonolithicEngine:
 
     def run(self, irregularity=None, progress=None):
         """One run (``irregularity=None``: smooth rail); returns a ``RunResult``."""
-        from .registry import RunResult
-
         wall0 = time.perf_counter()
         histories = self.run_batch([irregularity], progress=progress)
         wall = time.perf_counter() - wall0

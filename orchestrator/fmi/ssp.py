@@ -35,15 +35,19 @@ import json
 import logging
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.etree import ElementTree
 from xml.sax.saxutils import quoteattr
 
 from fmus.slave_support import START_VALUES_FILE
 
-from ..engines.cosim import MOTION_SUFFIXES
-from ..engines.registry import locate_fmus
 from ..coupling.layout import time_grid, train_layout
-from ..config.study import Study
+from ..coupling.variables import MOTION_SUFFIXES
+from .locate import locate_fmus
+from .vehicle_fmus import vehicle_plan
+
+if TYPE_CHECKING:
+    from ..config.study import Study
 
 logger = logging.getLogger(__name__)
 
@@ -229,8 +233,6 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
     out = Path(out)
     if out.suffix != ".ssp":
         raise ValueError(f"--out must end in .ssp, got {out.name}")
-    from .vehicle_fmus import vehicle_plan
-
     layout = train_layout(study.train.cars)
     vehicle, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
                                   n_contacts=layout.n_contacts)

@@ -23,9 +23,15 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..engines.cosim import MOTION_SUFFIXES, VEHICLE_OUTPUTS
-from ..config.study import CAR_PARAMETERS, Study, StudyError
+from fmus.vehicle.kernel import VehicleParams
+
+from ..coupling.variables import MOTION_SUFFIXES, VEHICLE_OUTPUTS
+from ..errors import StudyError
+
+if TYPE_CHECKING:
+    from ..config.study import Study
 
 logger = logging.getLogger(__name__)
 
@@ -41,7 +47,7 @@ REQUIRED_INPUTS: tuple[str, ...] = tuple(
 REQUIRED_OUTPUTS: tuple[str, ...] = tuple(VEHICLE_OUTPUTS) + tuple(
     f"wheelset[{k}].{f}" for f in ("m", "J") for k in range(1, 5))
 #: Parameters the master sets on every car (the car's parameter set, speed and position).
-REQUIRED_PARAMETERS: tuple[str, ...] = tuple(CAR_PARAMETERS) + ("speed", "x0")
+REQUIRED_PARAMETERS: tuple[str, ...] = tuple(VehicleParams.names()) + ("speed", "x0")
 
 
 @dataclass(frozen=True)

@@ -31,12 +31,25 @@ import numpy as np
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["read_export", "export_csv", "export_mat", "result_info", "mat_name"]
+__all__ = ["read_export", "export_csv", "export_mat", "result_info", "mat_name", "slice_positions"]
 
 
 def mat_name(channel: str) -> str:
     """A MATLAB field name for a channel: ``"car1.body.az"`` → ``"car1_body_az"``."""
     return channel.replace(".", "_")
+
+
+def slice_positions(front: np.ndarray, n: int = 4,
+                    bridge_length: float | None = None) -> np.ndarray:
+    """Train-front positions for the density slices, shape (n,).
+
+    With ``bridge_length``: ``L/n, 2L/n, ..., L`` (the front on the bridge, clipped to the run);
+    without: evenly inside the run.
+    """
+    lo, hi = float(front[0]), float(front[-1])
+    if bridge_length:
+        return np.clip(bridge_length * np.arange(1, n + 1) / n, lo, hi)
+    return lo + (hi - lo) * (np.arange(1, n + 1) / (n + 1))
 
 
 def read_export(path: str | Path, channels: Sequence[str] | None = None,
@@ -51,7 +64,7 @@ def read_export(path: str | Path, channels: Sequence[str] | None = None,
         Channel names or ``fnmatch`` patterns (default: every channel).
     positions : sequence of float, optional
         Train-front positions [m] of the exported densities (default: the figures'
-        :func:`orchestrator.report.figures.slice_positions`).
+        :func:`slice_positions`).
 
     Returns
     -------
@@ -68,8 +81,6 @@ def read_export(path: str | Path, channels: Sequence[str] | None = None,
         A pattern matches no channel of the file.
     """
     import h5py
-
-    from ..report.figures import slice_positions
 
     with h5py.File(path, "r") as f:
         available = list(f["channels"])

@@ -23,7 +23,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..config.study import StudyError
+from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .filelock import temporary_path
-from ..config.study import StudyError
+from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
 

@@ -22,9 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..coupling.indices import peak_over_passage
+from ..io.export import slice_positions
+
 logger = logging.getLogger(__name__)
 
-__all__ = ["plot_stochastic", "slice_positions"]
+__all__ = ["plot_stochastic"]
 
 _LABELS = {"az": "vertical acceleration", "z": "vertical deflection", "ay": "lateral acceleration",
            "y": "lateral displacement", "roll": "roll", "Fz": "wheel load",
@@ -116,19 +119,6 @@ def _columns(path: Path, dataset: str, steps: list[int]) -> np.ndarray:
     return out
 
 
-def slice_positions(front: np.ndarray, n: int = 4,
-                    bridge_length: float | None = None) -> np.ndarray:
-    """Train-front positions for the density slices, shape (n,).
-
-    With ``bridge_length``: ``L/n, 2L/n, ..., L`` (the front on the bridge, clipped to the run);
-    without: evenly inside the run.
-    """
-    lo, hi = float(front[0]), float(front[-1])
-    if bridge_length:
-        return np.clip(bridge_length * np.arange(1, n + 1) / n, lo, hi)
-    return lo + (hi - lo) * (np.arange(1, n + 1) / (n + 1))
-
-
 def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | None = None,
                     slices: np.ndarray | None = None) -> list[Path]:
     """Write the stochastic figures of a result file.
@@ -143,7 +133,7 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         An MCS file of the same study, overlaid on the mean and std panels.
     slices : ndarray, shape (n_slices,), optional
         Train-front positions [m] of the Fig. 8-like densities (default
-        :func:`slice_positions`).
+        :func:`orchestrator.io.export.slice_positions`).
 
     Returns
     -------
@@ -264,8 +254,6 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         # --- extreme value ------------------------------------------------------------------
         ev = ch.get("extreme")
         if ev is not None:
-            from ..analysis.indices import peak_over_passage
-
             fig, ax = plt.subplots(figsize=(7, 4.8), constrained_layout=True)
             ax.plot(scale * ev["grid"], ev["pdf"] / scale, "b-", lw=1.2,
                     label=f"{label_a} extreme-value PDF")

@@ -17,11 +17,12 @@ import pytest
 
 from fmus.build import build_all
 from fmus.vehicle.kernel import TRAILER, wheelset_offsets
-from orchestrator.engines import registry as engines
+from orchestrator.fmi.locate import locate_fmus
 from orchestrator.cli.main import main
 from orchestrator.engines.cosim import CosimEngine
 from orchestrator.fmi.slaves import FmuArchive, Slave3
-from orchestrator.config.study import StudyError, load_study
+from orchestrator.config.study import load_study
+from orchestrator.errors import StudyError
 
 from .conftest import DEFAULT_SMOOTH, SHORT
 
@@ -127,9 +128,9 @@ def test_native_vehicle_with_fmi3_is_refused():
 
 def test_fmu_dir_of_the_other_fmi_version_is_exit_2(fmu_dir, fmu3_dir):
     with pytest.raises(StudyError, match="FMI 2.0, but engine.fmi is 3"):
-        engines.locate_fmus(fmu_dir, fmi=3)
+        locate_fmus(fmu_dir, fmi=3)
     with pytest.raises(StudyError, match="FMI 3.0, but engine.fmi is 2"):
-        engines.locate_fmus(fmu3_dir, fmi=2)
+        locate_fmus(fmu3_dir, fmi=2)
 
 
 def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
@@ -146,11 +147,11 @@ def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
         return paths
 
     monkeypatch.setattr("fmus.build.build_all", fake_build)
-    two = engines.locate_fmus(fmi=2)
-    three = engines.locate_fmus(fmi=3)
+    two = locate_fmus(fmi=2)
+    three = locate_fmus(fmi=3)
     assert built == [2, 3]
     assert two[0].parent != three[0].parent and three[0].parent.name.endswith("-fmi3")
-    assert engines.locate_fmus(fmi=3) == three and engines.locate_fmus(fmi=2) == two
+    assert locate_fmus(fmi=3) == three and locate_fmus(fmi=2) == two
     assert built == [2, 3]  # both cached, neither rebuilt
 
 

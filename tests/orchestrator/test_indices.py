@@ -1,4 +1,4 @@
-"""Running-safety and comfort indices (``orchestrator.analysis.indices``) against independent references.
+"""Running-safety and comfort indices (``orchestrator.coupling.indices``) against independent references.
 
 References the code does not compute itself:
 
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from orchestrator.analysis import indices
+from orchestrator.coupling import indices
 from orchestrator.cli.main import main
 
 from .conftest import TINY

@@ -17,7 +17,8 @@ from fmus.native import compiler_available
 from orchestrator.cli.main import main
 from orchestrator.engines.cosim import CosimEngine
 from orchestrator.coupling.interface import irregularity_sample
-from orchestrator.config.study import StudyError, load_study
+from orchestrator.config.study import load_study
+from orchestrator.errors import StudyError
 from orchestrator.fmi.vehicle_fmus import REQUIRED_OUTPUTS, interface_problems
 
 from .conftest import SHORT
@@ -209,7 +210,7 @@ def test_other_couplings_native_vs_python_on_one_car(native_dir, coupling):
 def test_build_cache_holds_the_native_vehicle_where_a_compiler_exists(tmp_path, monkeypatch):
     """The default (auto) runs native from the cache; without a compiler, python (no error)."""
     import fmus.native
-    from orchestrator.engines.registry import locate_fmus
+    from orchestrator.fmi.locate import locate_fmus
     from orchestrator.fmi.vehicle_fmus import vehicle_plan
 
     study = load_study(overrides=SHORT)

@@ -179,7 +179,8 @@ def test_compare_refuses_other_study_and_same_method(pem_file, mcs_file, files, 
                                         ("wavenumber_spacing", "cubic"),
                                         ("wavenumbers", 0)])
 def test_bad_representation_settings_are_named(key, value):
-    from orchestrator.config.study import StudyError, load_study
+    from orchestrator.config.study import load_study
+    from orchestrator.errors import StudyError
 
     with pytest.raises(StudyError, match=f"track.{key}"):
         load_study(overrides={f"track.{key}": value})

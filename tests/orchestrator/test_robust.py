@@ -28,7 +28,7 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.engines import registry as engines
+from orchestrator.fmi.locate import locate_fmus
 
 from orchestrator.io import results
 
@@ -265,10 +265,10 @@ def test_a_corrupt_cached_fmu_is_rebuilt(tmp_path, monkeypatch):
     monkeypatch.setattr("fmus.build.build_all", fake_build)
     # only the pythonfmu pair is faked; the cache builds no native vehicle in this test
     monkeypatch.setattr("fmus.native.compiler_available", lambda: "disabled by the test")
-    vehicle, bridge = engines.locate_fmus()
+    vehicle, bridge = locate_fmus()
     assert built == [32]
     vehicle.write_bytes(vehicle.read_bytes()[:50])  # truncated in the cache
-    assert engines.locate_fmus() == (vehicle, bridge)
+    assert locate_fmus() == (vehicle, bridge)
     assert built == [32, 32]
     assert zipfile.ZipFile(vehicle).testzip() is None
 

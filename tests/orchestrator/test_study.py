@@ -5,7 +5,8 @@ import tomllib
 import pytest
 
 from orchestrator.cli.main import main
-from orchestrator.config.study import StudyError, dump_toml, load_study
+from orchestrator.config.study import dump_toml, load_study
+from orchestrator.errors import StudyError
 
 
 def _run_cli(tmp_path, capsys, *args, config_text=None):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from orchestrator.cli.main import main
-from orchestrator.config.study import StudyError, load_study
+from orchestrator.config.study import load_study
+from orchestrator.errors import StudyError
 from orchestrator.analysis.sweep import critical_speeds, parse_speeds, run_sweep
 
 SMALL = {"train.cars": ["tractor"], "run.tail": 0.2}

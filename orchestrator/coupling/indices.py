@@ -63,7 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..coupling.observers import ChannelSpec
+from .layout import time_grid
+from .observers import ChannelSpec
 
 __all__ = [
     "INDEX_SUFFIXES", "WEIGHTINGS", "WHEEL_RADIUS_M", "WINDOW_S", "IndexContext",
@@ -161,11 +162,11 @@ def index_catalogue(n_cars: int) -> dict[str, ChannelSpec]:
             for suffix, unit, text in _WHEELSET_INDICES:
                 name = f"car{i}.wheelset{k}.{suffix}"
                 out[name] = ChannelSpec(name, unit, f"car {i}, wheelset {k}: {text} [{unit}]",
-                                        "derived", f"orchestrator.analysis.indices:{suffix}")
+                                        "derived", f"orchestrator.coupling.indices:{suffix}")
         for suffix, unit, text in _BODY_INDICES:
             name = f"car{i}.body.{suffix}"
             out[name] = ChannelSpec(name, unit, f"car {i}, car body: {text} [{unit}]",
-                                    "derived", f"orchestrator.analysis.indices:{suffix}")
+                                    "derived", f"orchestrator.coupling.indices:{suffix}")
     return out
 
 
@@ -222,8 +223,6 @@ class IndexContext:
     @classmethod
     def from_study(cls, study) -> "IndexContext":
         """The context of a :class:`~orchestrator.config.study.Study` (its time grid and cars)."""
-        from ..coupling.layout import time_grid
-
         cars = study.train.cars
         return cls(dt=float(time_grid(study).h),
                    half_span=tuple(float(c["b"]) for c in cars),
