@@ -28,6 +28,7 @@ from pathlib import Path
 from ..config.study import Study
 from ..coupling.layout import time_grid
 from ..coupling.observers import channel_catalogue
+from ..engines.registry import engine_class
 from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
@@ -42,9 +43,8 @@ MAX_STEPS = 5_000_000
 #: Fraction of the available memory a command may plan to use.
 MEMORY_FRACTION = 0.8
 
-#: Per-step costs [s] for the time estimate (benchmarks/bench.py, idle 2-core machine).
-COSIM_STEP_S = 300e-6
-MONOLITHIC_SAMPLE_STEP_S = 20e-6
+#: Per-step cost of the GPDEE [s] for the time estimate (benchmarks/bench.py, idle 2-core
+#: machine); the engines' own per-step costs are ``Engine.step_seconds``.
 GPDEE_SAMPLE_STEP_S = 3e-6
 
 _GIB = 1024 ** 3
@@ -141,9 +141,7 @@ def estimate(study: Study, *, n_samples: int = 1, n_dim: int = 0,
     if n_samples > 1 and n_grid:  # the GPDEE reads one channel's histories of every sample
         memory = max(memory, 4 * 8 * n_samples * n_points + 2 * 8 * n_points * n_grid)
     disk = value_bytes * kept * n_points * stored + 8 * n_samples * stored  # uncompressed
-    name = engine or study.engine.name
-    step = COSIM_STEP_S * (1 + study.train.n_cars) / 9 if name == "cosim" \
-        else MONOLITHIC_SAMPLE_STEP_S
+    step = engine_class(engine or study.engine.name).step_seconds(study)
     seconds = n_samples * n_points * step
     if n_grid:
         seconds += n_samples * n_points * stored * GPDEE_SAMPLE_STEP_S

@@ -37,7 +37,6 @@ from ..coupling.interface import fixed_frequency_model
 from ..coupling.layout import time_grid
 from ..coupling.observers import channel_catalogue
 from ..engines.monolithic import MonolithicEngine
-from ..engines.registry import engine_class
 from ..errors import StudyError
 from ..io.filelock import output_lock, temporary_path
 from ..io.results import ResultWriter, check_replaceable
@@ -84,7 +83,7 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
     if not study.track.fields:
         return ("track.irregularity", "is 'none': PEM needs a random irregularity "
                                       "(vertical, alignment, cross-level or all)")
-    if not getattr(engine_class("monolithic"), "linear_in_irregularity", False):
+    if not MonolithicEngine.linear_in_irregularity:
         return ("engine", "the monolithic engine does not declare itself linear in the "
                           "irregularity, so pseudo-excitation moments would not be exact")
     return None
@@ -175,7 +174,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     if refusal is not None:
         raise StudyError(*refusal)
     names = _resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
-    study = study.with_overrides({"output.channels": names, "engine.name": "monolithic"})
+    study = study.with_overrides({"output.channels": names, "engine.name": MonolithicEngine.name})
     t0 = time.perf_counter()
 
     def report(done: int) -> None:
@@ -194,8 +193,8 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     with output_lock(path, "--out"):
         check_replaceable(path, overwrite, command="pem", replaceable=("pem",))
         tmp = temporary_path(path)  # written whole, then renamed into place
-        writer = ResultWriter(tmp, study_toml=study.stored_toml_text, engine="monolithic",
-                              coupling="monolithic", time=grid.times,
+        writer = ResultWriter(tmp, study_toml=study.stored_toml_text, engine=MonolithicEngine.name,
+                              coupling=MonolithicEngine.coupling_label(study), time=grid.times,
                               front_position=grid.front_positions,
                               channels={c: (catalogue[c].unit, catalogue[c].description)
                                         for c in names},

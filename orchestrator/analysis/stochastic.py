@@ -260,7 +260,7 @@ class TrainBridgeModel:
     study : Study
         Its ``output.channels`` must include ``indices.engine_channels(channels)``.
     engine : str
-        ``"cosim"`` or ``"monolithic"``.
+        A name of :data:`orchestrator.engines.registry.ENGINES`.
     channels : sequence of str
         Recorded channels and derived indices (:mod:`orchestrator.coupling.indices`, computed from the
         recorded histories after each run).
@@ -275,7 +275,7 @@ class TrainBridgeModel:
         self.derived = [c for c in self.channels if indices.is_index(c)]
         self.index_context = indices.IndexContext.from_study(study) if self.derived else None
         self.irregularity = irregularity_model(study)
-        options = {"fmu_dir": fmu_dir} if engine == "cosim" else {}
+        options = {"fmu_dir": fmu_dir} if engine_class(engine).runs_fmus else {}
         self.engine = make_engine(study, engine, **options)
 
     def __call__(self, point: np.ndarray) -> dict[str, np.ndarray]:
@@ -291,13 +291,12 @@ class TrainBridgeModel:
         return out
 
     def close(self) -> None:
-        close = getattr(self.engine, "close", None)
-        if close is not None:
-            close()
+        self.engine.close()
 
 
 class BatchedTrainBridgeModel(TrainBridgeModel):
-    """:class:`TrainBridgeModel` for an engine with ``run_batch`` (the monolithic one)."""
+    """:class:`TrainBridgeModel` for an engine that integrates samples together
+    (``Engine.supports_batch``)."""
 
     def run_batch(self, points: np.ndarray) -> dict[str, np.ndarray]:
         """Histories of many samples: dict name → ndarray (n, n_steps)."""
@@ -315,7 +314,7 @@ class TrainBridgeFactory:
     fmu_dir: str | None = None
 
     def __call__(self) -> TrainBridgeModel:
-        cls = BatchedTrainBridgeModel if hasattr(engine_class(self.engine), "run_batch") \
+        cls = BatchedTrainBridgeModel if engine_class(self.engine).supports_batch \
             else TrainBridgeModel
         return cls(self.study, self.engine, self.channels, self.fmu_dir)
 
@@ -428,7 +427,8 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
     check_output_folder(out, "--out")
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
-    batch = settings.batch_size or (min(50, n_samples) if engine == "monolithic" else 1)
+    batch = settings.batch_size or (min(50, n_samples) if engine_class(engine).supports_batch
+                                    else 1)
     pdem = setting == "--points"
     kept = n_samples if pdem else default_keep_samples("mcs", n_samples) \
         if settings.keep_samples is None else min(n_samples, int(settings.keep_samples))
@@ -588,7 +588,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     path = Path(out)
     n = points.shape[0]
     attrs = dict(meta)
-    if engine == "cosim":  # which vehicle FMUs run; a bad [train.fmus] stops here (exit 2)
+    if engine_class(engine).runs_fmus:  # which vehicle FMUs; a bad [train.fmus] stops here
         attrs["vehicle_fmu"] = _vehicle_fmu_label(study, settings.fmu_dir)
     keep = settings.keep_samples
     if keep is None:
@@ -607,7 +607,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     if own_pool:  # start the workers now: they import while this process opens the file
         pool = WorkerPool(int(workers), preload=(__name__,))
     writer = ResultWriter(path, study_toml=study.stored_toml_text, engine=engine,
-                          coupling=study.coupling.name if engine == "cosim" else "monolithic",
+                          coupling=engine_class(engine).coupling_label(study),
                           time=grid.times, front_position=grid.front_positions,
                           channels={c: (catalogue[c].unit, catalogue[c].description)
                                     for c in names},
@@ -622,7 +622,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
         n_workers = 1 if scheduler is not None else (pool.workers if pool else int(workers))
         if settings.batch_size is not None:
             batch = int(settings.batch_size)
-        elif engine == "monolithic":
+        elif engine_class(engine).supports_batch:
             batch = max(1, min(50, math.ceil(len(pending) / n_workers))) if pending else 1
         else:
             batch = 1

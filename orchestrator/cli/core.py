@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from .main import InputError, _Formatter, add_study_arguments, study_from_args
 from ..config.study import IRREGULARITY_CASES
+from ..engines.registry import ENGINES
+from .main import InputError, _Formatter, add_study_arguments, study_from_args
 
 __all__ = ["register"]
 
@@ -153,7 +154,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                "  trainbridge run --irregularity none --coupling jacobi --speed 300 --out j.h5\n"
                "  trainbridge run --config study.toml --seed 7 --out sample7.h5")
     add_study_arguments(p)
-    p.add_argument("--engine", choices=["cosim", "monolithic"], default=None,
+    p.add_argument("--engine", choices=list(ENGINES), default=None,
                    help="engine (default: the study's, cosim)")
     p.add_argument("--coupling", default=None, metavar="NAME",
                    help="co-simulation coupling: gauss-seidel, jacobi, iterative (default: the "

@@ -49,7 +49,7 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
     plot_dir : str or Path, optional
         Also write the time-history figures there.
     progress : callable, optional
-        ``progress(n_steps_done)`` (co-simulation engine).
+        ``progress(n_steps_done)`` (:data:`orchestrator.engines.base.Progress`).
     fmu_dir : str or Path, optional
         FMU directory for the co-simulation (default: study, then build cache).
     overwrite : bool
@@ -85,19 +85,9 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
 def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
                      fmus: str) -> RunOutcome:
     irregularity = irregularity_sample(study, seed=seed)
-    options = {}
-    if study.engine.name == "cosim":
-        options["fmu_dir"] = fmu_dir
-    engine = make_engine(study, **options)
-    try:
-        if study.engine.name == "cosim":
-            result = engine.run(irregularity, progress=progress)
-        else:
-            result = engine.run(irregularity)
-    finally:
-        close = getattr(engine, "close", None)
-        if close is not None:
-            close()
+    options = {"fmu_dir": fmu_dir} if engine_class(study.engine.name).runs_fmus else {}
+    with make_engine(study, **options) as engine:
+        result = engine.run(irregularity, progress=progress)
     result.meta.setdefault("irregularity", study.track.irregularity)
     result.meta.setdefault("seed", int(study.track.seed if seed is None else seed))
     path = write_run(out, result, study.stored_toml_text, attrs={"fmus": fmus})

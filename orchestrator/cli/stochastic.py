@@ -7,8 +7,9 @@ import json
 import os
 from pathlib import Path
 
-from .main import InputError, _Formatter, add_study_arguments, study_from_args
 from ..config.study import IRREGULARITY_CASES
+from ..engines.registry import ENGINES
+from .main import InputError, _Formatter, add_study_arguments, study_from_args
 
 __all__ = ["register", "add_executor_arguments"]
 
@@ -176,7 +177,7 @@ def add_executor_arguments(p: argparse.ArgumentParser) -> None:
 
 def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     add_study_arguments(p)
-    p.add_argument("--engine", choices=["cosim", "monolithic"], default=None,
+    p.add_argument("--engine", choices=list(ENGINES), default=None,
                    help="engine (default: the study's, cosim)")
     add_executor_arguments(p)
     p.add_argument("--speed", type=float, default=None, metavar="KMH",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..engines.registry import ENGINES
 from .main import InputError, _Formatter, add_study_arguments, study_from_args
 from .stochastic import add_executor_arguments
 
@@ -82,7 +83,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="point set (gp: the paper's)")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of randomised point sets")
-    p.add_argument("--engine", choices=["cosim", "monolithic"], default="monolithic",
+    p.add_argument("--engine", choices=list(ENGINES), default="monolithic",
                    help="engine of every study")
     add_executor_arguments(p)
     p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")

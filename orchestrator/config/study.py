@@ -28,7 +28,7 @@ from pdem.irregularity import PARTITIONS, PLACEMENTS
 
 from ..coupling.algorithms import ALGORITHMS
 from ..coupling.observers import channel_catalogue
-from ..engines.registry import ENGINES
+from ..engines.registry import ENGINES, engine_class
 from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
@@ -644,7 +644,7 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     if engine.fmi == 3 and train.fmus:
         raise StudyError("train.fmus", "names user vehicle FMUs, which the master checks against "
                                        "the FMI 2.0 interface: use engine.fmi = 2")
-    if train.fmus and engine.name != "cosim":
+    if train.fmus and not engine_class(engine.name).runs_fmus:
         raise StudyError("train.fmus", f"names vehicle FMUs for cars {sorted(train.fmus)}, which "
                                        f"only the cosim engine runs (engine.name is "
                                        f"{engine.name!r})")

@@ -31,6 +31,7 @@ from ..coupling.variables import MOTION_SUFFIXES, VEHICLE_OUTPUTS
 from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
 from ..fmi.vehicle_fmus import vehicle_plan
+from .base import Engine
 from .result import RunResult
 
 if TYPE_CHECKING:
@@ -385,7 +386,7 @@ class CosimSystem:
         raise NonFiniteValueError("master", time, "fmi2GetReal", "non-finite value")
 
 
-class CosimEngine:
+class CosimEngine(Engine):
     """The ``"cosim"`` engine: the FMUs under the project's own master.
 
     Parameters
@@ -401,6 +402,9 @@ class CosimEngine:
     name = "cosim"
     #: It executes FMUs: a result file records which (:func:`orchestrator.fmi.locate.fmu_record`).
     runs_fmus = True
+    #: Wall time of one step of the one-car system on one core [s] (``benchmarks/bench.py``,
+    #: idle 2-core machine); a step of ``n`` cars costs about ``(1 + n) / 9`` of the 8-car one.
+    STEP_S = 300e-6
 
     def __init__(self, study: Study, fmu_dir: str | Path | None = None,
                  coupling: str | None = None):
@@ -425,6 +429,16 @@ class CosimEngine:
                                        self.layout)
         return self._system
 
+    @classmethod
+    def coupling_label(cls, study: Study) -> str:
+        """The study's coupling algorithm (``coupling.name``)."""
+        return study.coupling.name
+
+    @classmethod
+    def step_seconds(cls, study: Study) -> float:
+        """:data:`STEP_S` scaled to the study's train."""
+        return cls.STEP_S * (1 + study.train.n_cars) / 9
+
     def run(self, irregularity=None, progress=None, observers=()):
         """One run.
 
@@ -433,7 +447,8 @@ class CosimEngine:
         irregularity : TrackIrregularity, optional
             ``None`` for a smooth rail.
         progress : callable, optional
-            ``progress(n_steps_done)``.
+            ``progress(n_steps_done)`` every 100 steps and at the end (sample-steps of one
+            sample, :data:`orchestrator.engines.base.Progress`).
         observers : sequence of Observer
             Extra observers notified besides the recorder.
 

@@ -44,6 +44,7 @@ from fmus.vehicle.kernel import DOF_NAMES, VehicleParams, vehicle_matrices
 from ..coupling.interface import WheelRailInterface
 from ..coupling.layout import time_grid, train_layout
 from ..coupling.observers import channel_catalogue
+from .base import Engine
 from .result import RunResult
 
 if TYPE_CHECKING:
@@ -83,7 +84,7 @@ class _Recording:
         self.need_forces = bool(self.forces)
 
 
-class MonolithicEngine:
+class MonolithicEngine(Engine):
     """The ``"monolithic"`` engine: the coupled train–bridge equations solved as one system.
 
     Parameters
@@ -97,15 +98,17 @@ class MonolithicEngine:
     """
 
     name = "monolithic"
-    #: It executes no FMU (the kernels are called in-process).
-    runs_fmus = False
+    #: One integration serves a whole batch of samples (the matrices do not depend on them).
+    supports_batch = True
+    #: Wall time of one sample-step in a batch on one core [s] (``benchmarks/bench.py``, idle
+    #: 2-core machine).
+    STEP_S = 20e-6
     #: Every term of the equations above is linear in ``(r, v r', v² r'')`` with matrices that do
     #: not depend on the sample (wheels never leave the rail, linear suspensions and contact):
     #: what ``trainbridge pem`` relies on, and checks by superposition on every run.
     linear_in_irregularity = True
 
-    def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024,
-                 **_ignored):
+    def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024):
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size}")
         self.study = study
@@ -167,8 +170,21 @@ class MonolithicEngine:
 
     # ------------------------------------------------------------------ running
 
+    @classmethod
+    def coupling_label(cls, study: Study) -> str:
+        """``"monolithic"``: the coupling is solved exactly, there is no algorithm to name."""
+        return "monolithic"
+
+    @classmethod
+    def step_seconds(cls, study: Study) -> float:
+        """:data:`STEP_S`."""
+        return cls.STEP_S
+
     def run(self, irregularity=None, progress=None):
-        """One run (``irregularity=None``: smooth rail); returns a ``RunResult``."""
+        """One run (``irregularity=None``: smooth rail); returns a ``RunResult``.
+
+        ``progress(n_steps_done)`` every 100 steps and at the end
+        (:data:`orchestrator.engines.base.Progress`)."""
         wall0 = time.perf_counter()
         histories = self.run_batch([irregularity], progress=progress)
         wall = time.perf_counter() - wall0
@@ -178,7 +194,8 @@ class MonolithicEngine:
             units={name: self.catalogue[name].unit for name in self.channels},
             descriptions={name: self.catalogue[name].description for name in self.channels},
             wall_time=wall,
-            meta={"engine": self.name, "coupling": "monolithic", "h": self.grid.h,
+            meta={"engine": self.name, "coupling": self.coupling_label(self.study),
+                  "h": self.grid.h,
                   "n_steps": self.grid.n_steps})
 
     def run_batch(self, irregularities, progress=None, channels=None):
@@ -189,7 +206,8 @@ class MonolithicEngine:
         irregularities : sequence of TrackIrregularity or None
             One per sample (``None``: smooth rail).
         progress : callable, optional
-            ``progress(n_samples_done)`` after each batch.
+            ``progress(n_sample_steps_done)`` over the whole call, every 100 steps of each batch
+            and at its end (:data:`orchestrator.engines.base.Progress`).
         channels : sequence of str, optional
             Channels to record (default: the study's output selection).
 
@@ -205,11 +223,14 @@ class MonolithicEngine:
         out = {name: np.empty((len(irregularities), self.grid.n_points)) for name in channels}
         for start in range(0, len(irregularities), self.batch_size):
             part = irregularities[start:start + self.batch_size]
-            rec = self._integrate(part, channels)
+            offset = start * self.grid.n_steps
+
+            def batch_progress(done: int, offset: int = offset) -> None:
+                progress(offset + done)
+
+            rec = self._integrate(part, channels, None if progress is None else batch_progress)
             for j, name in enumerate(channels):
                 out[name][start:start + len(part)] = rec.data[j].T
-            if progress is not None:
-                progress(start + len(part))
         return out
 
     def _irregularity_block(self, irregularities, n0, n1):
@@ -242,7 +263,7 @@ class MonolithicEngine:
         per_step = 3 * self.layout.n_contacts * 3 * 8 * n_batch
         return int(max(16, min(self.chunk_steps, (32 << 20) // per_step)))
 
-    def _integrate(self, irregularities, channels):
+    def _integrate(self, irregularities, channels, progress=None):
         c = self.coefficients
         grid = self.grid
         n_batch = len(irregularities)
@@ -312,6 +333,8 @@ class MonolithicEngine:
             c.update(x_new, x, xd, xa)
             c.update(q_new, q, qd, qa)
             self._record(rec, k, x, xa, q, qa, R, irr, xd, qd)
+            if progress is not None and (k % 100 == 0 or k == grid.n_steps):
+                progress(k * n_batch)
         return rec
 
     def _record(self, rec, k, x, xa, q, qa, R, irr, xd, qd):
@@ -338,6 +361,3 @@ class MonolithicEngine:
                  + self.C_fw @ ud + (self.inertia_sign * self.inertia)[:, :, None] * ua)
             for row, car, j in rec.forces:
                 data[row, k] = F[car, j]
-
-    def close(self):
-        """Nothing to free (kept for the engine protocol)."""

@@ -1,17 +1,19 @@
-"""The engine seam: every way of running a study returns the same :class:`RunResult`.
+"""The engine registry: name → :class:`~orchestrator.engines.base.Engine` subclass.
 
-An engine is a class registered in :data:`ENGINES` with the constructor ``Engine(study)`` and
-``run(irregularity=None) -> RunResult``; engines that solve many samples at once also offer
-``run_batch(irregularities) -> dict name → ndarray (n, n_points)``. ``"cosim"`` is the
-co-simulation (:class:`orchestrator.engines.cosim.CosimEngine`); ``"monolithic"`` is the reference solver
-``orchestrator.engines.monolithic.MonolithicEngine``, imported only when asked for.
+``"cosim"`` is the co-simulation (:class:`orchestrator.engines.cosim.CosimEngine`);
+``"monolithic"`` is the reference solver (:class:`orchestrator.engines.monolithic.MonolithicEngine`),
+imported only when asked for. The keys of :data:`ENGINES` are the names the study file and the
+command line accept.
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 import logging
 from typing import Any
+
+from .base import Engine
 
 logger = logging.getLogger(__name__)
 
@@ -25,7 +27,7 @@ ENGINES: dict[str, str] = {
 }
 
 
-def engine_class(name: str) -> type:
+def engine_class(name: str) -> type[Engine]:
     """The engine class registered as ``name``."""
     try:
         target = ENGINES[name]
@@ -41,6 +43,19 @@ def engine_class(name: str) -> type:
         raise
 
 
-def make_engine(study: Any, name: str | None = None, **options: Any) -> Any:
-    """Instantiate the engine ``name`` (default ``study.engine.name``) for ``study``."""
-    return engine_class(name or study.engine.name)(study, **options)
+def make_engine(study: Any, name: str | None = None, **options: Any) -> Engine:
+    """Instantiate the engine ``name`` (default ``study.engine.name``) for ``study``.
+
+    Raises
+    ------
+    ValueError
+        An unknown engine, or an option the engine does not take (the accepted ones are named).
+    """
+    name = name or study.engine.name
+    cls = engine_class(name)
+    accepted = [p for p in inspect.signature(cls.__init__).parameters if p not in ("self", "study")]
+    unknown = sorted(set(options) - set(accepted))
+    if unknown:
+        raise ValueError(f"engine {name!r} takes no option {unknown[0]!r} (it takes "
+                         f"{', '.join(accepted) or 'none'})")
+    return cls(study, **options)
