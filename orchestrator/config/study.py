@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from fmus.vehicle.kernel import PRESETS, VehicleParams
-from pdem.irregularity import PARTITIONS, PLACEMENTS
+from pdem.irregularity import PARTITIONS, PLACEMENTS, STEPS_PER_PERIOD
+from pdem.psd import PSD_FAMILIES, GermanHighSpeedPSD
 
 from ..coupling.algorithms import ALGORITHMS
 from ..coupling.observers import channel_catalogue
@@ -62,11 +63,13 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "cross-level": ("cross_level",),
     "all": ("alignment", "cross_level", "vertical"),
 }
-PSD_NAMES = ("german-low", "german-high")
+#: ``family-level`` names of the spectra in :data:`pdem.psd.PSD_FAMILIES` (the German family's
+#: levels are the keys of its amplitude table).
+PSD_NAMES: tuple[str, ...] = tuple(f"{family}-{level}" for family in PSD_FAMILIES
+                                   for level in GermanHighSpeedPSD.A_V)
 #: ``[track] representation``: the paper's SHF, or the fixed-frequency random-function one.
 REPRESENTATIONS = ("shf", "random-function")
 #: At least this many time steps per period of the shortest excited wavelength (docs/model.md).
-STEPS_PER_SHORTEST_PERIOD = 20
 MAX_SPEED_KMH = 600.0
 
 #: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
@@ -588,14 +591,14 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     dt_req = _number(rn, "dt", "run", low=0.0, high=0.1)
     dt = dt_req
     if track.irregularity != "none":
-        dt_max = track.wavelength_min / (STEPS_PER_SHORTEST_PERIOD * train.speed_m_s)
+        dt_max = track.wavelength_min / (STEPS_PER_PERIOD * train.speed_m_s)
         if dt_req > dt_max * (1 + 1e-12):
             factor = math.ceil(dt_req / dt_max - 1e-12)
             dt = dt_req / factor
             logger.info(
                 "time step reduced from %g s to %g s (= dt/%d): the shortest wavelength %g m at "
                 "%g km/h needs at least %d steps per period", dt_req, dt, factor,
-                track.wavelength_min, train.speed_kmh, STEPS_PER_SHORTEST_PERIOD)
+                track.wavelength_min, train.speed_kmh, STEPS_PER_PERIOD)
     run = RunConfig(
         dt=dt,
         dt_requested=dt_req,

@@ -34,10 +34,8 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 __all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample",
-           "fixed_frequency_model", "OFF_TRACK_X"]
+           "fixed_frequency_model"]
 
-#: Position given to unused bridge contact slots: far before the bridge, on rigid ground [m].
-OFF_TRACK_X = -1.0e4
 
 
 def irregularity_model(study: Study):

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .variables import BODY_OUTPUTS, MONITOR_NAMES, N_WHEELSETS, ChannelAddress
+
 __all__ = ["ChannelSpec", "channel_catalogue", "SignalBoard", "Observer", "Recorder"]
 
 
@@ -36,6 +38,9 @@ class ChannelSpec:
         Which subsystem provides it: ``"bridge"`` or ``"car{i}"``.
     variable : str
         The FMI output it is read from, e.g. ``"body.az"``.
+    address : ChannelAddress, optional
+        Where it lives (:class:`~orchestrator.coupling.variables.ChannelAddress`), what the
+        engines index by; ``None`` for a derived channel (an index computed from others).
     """
 
     name: str
@@ -43,32 +48,44 @@ class ChannelSpec:
     description: str
     source: str
     variable: str
+    address: ChannelAddress | None = None
 
 
-_BRIDGE_MONITORS = (
-    ("z", "m", "vertical deflection of the section centroid at mid-span, positive up"),
-    ("az", "m/s^2", "vertical acceleration of the section centroid at mid-span"),
-    ("y", "m", "lateral deflection of the section centroid at mid-span"),
-    ("ay", "m/s^2", "lateral acceleration of the section centroid at mid-span"),
-    ("roll", "rad", "torsion (roll) angle of the section at mid-span"),
-)
-_BODY_MOTIONS = (
-    ("y", "m", "lateral displacement"),
-    ("roll", "rad", "roll angle"),
-    ("yaw", "rad", "yaw angle"),
-    ("z", "m", "vertical displacement, positive up"),
-    ("pitch", "rad", "pitch angle"),
-    ("ay", "m/s^2", "lateral acceleration"),
-    ("aroll", "rad/s^2", "roll acceleration"),
-    ("ayaw", "rad/s^2", "yaw acceleration"),
-    ("az", "m/s^2", "vertical acceleration"),
-    ("apitch", "rad/s^2", "pitch acceleration"),
-)
+#: Unit and meaning of each quantity; the quantities and their order come from the kernels
+#: (bridge monitors ``MONITOR_NAMES``, body outputs ``BODY_OUTPUTS``).
+_BRIDGE_TEXT = {
+    "z": ("m", "vertical deflection of the section centroid at mid-span, positive up"),
+    "az": ("m/s^2", "vertical acceleration of the section centroid at mid-span"),
+    "y": ("m", "lateral deflection of the section centroid at mid-span"),
+    "ay": ("m/s^2", "lateral acceleration of the section centroid at mid-span"),
+    "roll": ("rad", "torsion (roll) angle of the section at mid-span"),
+}
+_BODY_TEXT = {
+    "y": ("m", "lateral displacement"),
+    "roll": ("rad", "roll angle"),
+    "yaw": ("rad", "yaw angle"),
+    "z": ("m", "vertical displacement, positive up"),
+    "pitch": ("rad", "pitch angle"),
+    "ay": ("m/s^2", "lateral acceleration"),
+    "aroll": ("rad/s^2", "roll acceleration"),
+    "ayaw": ("rad/s^2", "yaw acceleration"),
+    "az": ("m/s^2", "vertical acceleration"),
+    "apitch": ("rad/s^2", "pitch acceleration"),
+}
+#: Channel order of the wheel forces (the public catalogue's, not the kernel's buffer order).
 _WHEEL_FORCES = (
     ("Fz", "N", "wheel load on the rail, positive down, wheelset inertia included"),
     ("Fy", "N", "lateral force on the rail along +y, wheelset inertia included"),
     ("Mx", "N*m", "moment on the rail about +x, wheelset inertia included"),
 )
+_BODIES = (("body", 1, "car body"), ("bogie", 1, "front bogie"), ("bogie", 2, "rear bogie"))
+
+
+def _address(subsystem: str, car: int, index: int, suffix: str) -> ChannelAddress:
+    """The address of a body or bridge quantity named like its FMI output (``"az"``)."""
+    accel = suffix.startswith("a") and suffix[1:] in _BODY_TEXT
+    return ChannelAddress(subsystem, car, index, suffix[1:] if accel else suffix,
+                          2 if accel else 0)
 
 
 def channel_catalogue(n_cars: int, n_spans: int) -> dict[str, ChannelSpec]:
@@ -83,24 +100,25 @@ def channel_catalogue(n_cars: int, n_spans: int) -> dict[str, ChannelSpec]:
     dict of str to ChannelSpec
     """
     out: dict[str, ChannelSpec] = {}
+
+    def add(address: ChannelAddress, unit: str, description: str) -> None:
+        out[address.name] = ChannelSpec(address.name, unit, description, address.instance,
+                                        address.variable, address)
+
     for s in range(1, n_spans + 1):
-        for suffix, unit, text in _BRIDGE_MONITORS:
-            name = f"bridge.span{s}.mid.{suffix}"
-            out[name] = ChannelSpec(name, unit, f"span {s}: {text} [{unit}]", "bridge",
-                                    f"span[{s}].mid.{suffix}")
+        for suffix in MONITOR_NAMES:
+            unit, text = _BRIDGE_TEXT[suffix]
+            add(_address("bridge", 0, s, suffix), unit, f"span {s}: {text} [{unit}]")
     for i in range(1, n_cars + 1):
-        for body, fmi, label in (("body", "body", "car body"),
-                                 ("bogie1", "bogie[1]", "front bogie"),
-                                 ("bogie2", "bogie[2]", "rear bogie")):
-            for suffix, unit, text in _BODY_MOTIONS:
-                name = f"car{i}.{body}.{suffix}"
-                out[name] = ChannelSpec(name, unit, f"car {i}, {label}: {text} at its centre of "
-                                        f"gravity [{unit}]", f"car{i}", f"{fmi}.{suffix}")
-        for k in range(1, 5):
-            for suffix, unit, text in _WHEEL_FORCES:
-                name = f"car{i}.wheelset{k}.{suffix}"
-                out[name] = ChannelSpec(name, unit, f"car {i}, wheelset {k}: {text} [{unit}]",
-                                        f"car{i}", f"wheelset[{k}].{suffix}")
+        for subsystem, j, label in _BODIES:
+            for suffix in BODY_OUTPUTS:
+                unit, text = _BODY_TEXT[suffix]
+                add(_address(subsystem, i, j, suffix), unit,
+                    f"car {i}, {label}: {text} at its centre of gravity [{unit}]")
+        for k in range(1, N_WHEELSETS + 1):
+            for quantity, unit, text in _WHEEL_FORCES:
+                add(ChannelAddress("wheelset", i, k, quantity), unit,
+                    f"car {i}, wheelset {k}: {text} [{unit}]")
     return out
 
 

@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..coupling.algorithms import make_algorithm
-from ..coupling.interface import OFF_TRACK_X, WheelRailInterface
+from ..coupling.interface import WheelRailInterface
 from ..coupling.layout import TimeGrid, TrainLayout, time_grid, train_layout
 from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
-from ..coupling.variables import MOTION_SUFFIXES, VEHICLE_OUTPUTS
+from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, OFF_BRIDGE_X, VEHICLE_OUTPUTS
 from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
 from ..fmi.vehicle_fmus import vehicle_plan
@@ -43,7 +43,6 @@ __all__ = ["CosimSystem", "CosimEngine"]
 
 _X_COL = 12
 _FZ_FY_MX = np.array([2, 0, 1])  # rows z, y, θ of a (y, θ, z) block
-_MONITORS = ("z", "az", "y", "ay", "roll")
 
 
 def bridge_contact_slots(archive: FmuArchive) -> int:
@@ -112,7 +111,7 @@ class CosimSystem:
                               for i, v in enumerate(self.vehicles)]
         # bridge
         self.br_in = np.zeros((4, ns))
-        self.br_in[0] = OFF_TRACK_X
+        self.br_in[0] = OFF_BRIDGE_X
         slots = range(1, ns + 1)
         b = self.bridge
         self.br_x_port = b.port([f"contact[{c}].x" for c in slots], self.br_in[0])
@@ -120,10 +119,10 @@ class CosimSystem:
                                    self.br_in[1:].reshape(-1))
         self.br_in_port = b.port(self.br_x_port.names + self.br_load_port.names,
                                  self.br_in.reshape(-1))
-        n_mon = 5 * n_spans
+        n_mon = len(MONITOR_NAMES) * n_spans
         self.br_out = np.zeros(9 * ns + n_mon)
         motion_names = [f"contact[{c}].{m}" for m in MOTION_SUFFIXES for c in slots]
-        mon_names = [f"span[{s}].mid.{m}" for s in range(1, n_spans + 1) for m in _MONITORS]
+        mon_names = [f"span[{s}].mid.{m}" for s in range(1, n_spans + 1) for m in MONITOR_NAMES]
         self.br_motion_port = b.port(motion_names, self.br_out[:9 * ns])
         self.br_mon_port = b.port(mon_names, self.br_out[9 * ns:])
         self.br_out_port = b.port(motion_names + mon_names, self.br_out)
@@ -158,16 +157,14 @@ class CosimSystem:
         force_row = {"Fz": 0, "Fy": 1, "Mx": 2}
         nw = self.n_wheelsets
         for name, spec in catalogue.items():
-            if spec.source == "bridge":
-                index[name] = ("bridge", 9 * ns + mon[spec.variable])
-            elif spec.variable.startswith("wheelset["):
-                i = int(spec.source[3:]) - 1
-                k = int(spec.variable[9])
-                row = force_row[spec.variable.split(".")[1]]
-                index[name] = ("wheel_loads", row * nw + 4 * i + k - 1)
+            a = spec.address
+            if a.subsystem == "bridge":
+                index[name] = ("bridge", 9 * ns + mon[a.variable])
+            elif a.subsystem == "wheelset":
+                row = force_row[a.quantity]
+                index[name] = ("wheel_loads", row * nw + 4 * (a.car - 1) + a.index - 1)
             else:
-                i = int(spec.source[3:]) - 1
-                index[name] = ("vehicles", i * n_out + col[spec.variable])
+                index[name] = ("vehicles", (a.car - 1) * n_out + col[a.variable])
         return SignalBoard({"bridge": self.br_out, "vehicles": self.veh_out,
                             "wheel_loads": self.wheel_loads}, index)
 
@@ -196,7 +193,7 @@ class CosimSystem:
             params.update(speed=grid.speed, x0=float(fronts[i]))
             v.initialize(params, 0.0, inputs=(self.veh_in_ports[i],))
         self.bridge.initialize(self.study.bridge.fmu_parameters(), 0.0)
-        self.br_in[0] = OFF_TRACK_X
+        self.br_in[0] = OFF_BRIDGE_X
         self.br_in[1:] = 0.0
         for i, v in enumerate(self.vehicles):
             v.get(self.veh_mass_ports[i])

@@ -44,6 +44,7 @@ from fmus.vehicle.kernel import DOF_NAMES, VehicleParams, vehicle_matrices
 from ..coupling.interface import WheelRailInterface
 from ..coupling.layout import time_grid, train_layout
 from ..coupling.observers import channel_catalogue
+from ..coupling.variables import MONITOR_NAMES, WHEEL_FORCES
 from .base import Engine
 from .result import RunResult
 
@@ -56,31 +57,25 @@ __all__ = ["MonolithicEngine"]
 
 #: σ per wheelset component (y, roll, z): the load a wheelset puts on the deck along its DOF is σ·F.
 _SIGMA = np.tile([1.0, 1.0, -1.0], 4)
-_MONITORS = ("z", "az", "y", "ay", "roll")
 
 
 class _Recording:
     """Where each selected channel comes from, and the arrays it is written into."""
 
-    def __init__(self, channels, n_cars, n_points, n_batch):
+    def __init__(self, channels, catalogue, n_points, n_batch):
         self.names = list(channels)
         self.data = np.zeros((len(self.names), n_points, n_batch))
         self.bridge, self.vehicle, self.forces = [], [], []
-        dof = {name.replace("[", "").replace("]", ""): j for j, name in enumerate(DOF_NAMES)}
+        dof = {name: j for j, name in enumerate(DOF_NAMES)}
         for row, name in enumerate(self.names):
-            parts = name.split(".")
-            if parts[0] == "bridge":  # bridge.span{s}.mid.{q}
-                span = int(parts[1][4:]) - 1
-                self.bridge.append((row, span, _MONITORS.index(parts[3])))
-            elif parts[1].startswith("wheelset"):  # car{i}.wheelset{k}.{Fy|Mx|Fz}
-                car, k = int(parts[0][3:]) - 1, int(parts[1][8:]) - 1
-                self.forces.append((row, car, 3 * k + ("Fy", "Mx", "Fz").index(parts[2])))
-            else:  # car{i}.{body|bogie1|bogie2}.{q} or .a{q}
-                car = int(parts[0][3:]) - 1
-                q = parts[2]
-                accel = q.startswith("a") and q[1:] in ("y", "roll", "yaw", "z", "pitch")
-                j = dof[f"{parts[1]}.{q[1:] if accel else q}"]
-                self.vehicle.append((row, car, j, accel))
+            a = catalogue[name].address
+            if a.subsystem == "bridge":
+                self.bridge.append((row, a.index - 1, MONITOR_NAMES.index(a.suffix)))
+            elif a.subsystem == "wheelset":
+                self.forces.append((row, a.car - 1,
+                                    len(WHEEL_FORCES) * (a.index - 1) + WHEEL_FORCES.index(a.quantity)))
+            else:
+                self.vehicle.append((row, a.car - 1, dof[a.dof], a.derivative == 2))
         self.need_forces = bool(self.forces)
 
 
@@ -268,7 +263,7 @@ class MonolithicEngine(Engine):
         grid = self.grid
         n_batch = len(irregularities)
         nc, nb = self.n_cars, self.n_b
-        rec = _Recording(channels, nc, grid.n_points, n_batch)
+        rec = _Recording(channels, self.catalogue, grid.n_points, n_batch)
         x = np.zeros((nc, 15, n_batch))
         xd = np.zeros_like(x)
         xa = np.zeros_like(x)
@@ -307,15 +302,16 @@ class MonolithicEngine(Engine):
             irr = at(k)
             r, vr1, v2r2 = irr[0], irr[1], irr[2]
             R = self._rows(positions[k])
-            hm_v = c.a0 * x + c.a2 * xd + c.a3 * xa
-            hc_v = c.a1 * x + c.a4 * xd + c.a5 * xa
-            rhs_v = (self.M_v @ hm_v + self.C_v @ hc_v - self.K_vw @ r - self.C_vw @ vr1)
+            rhs_v = (c.history_load(self.M_v, self.C_v, x, xd, xa) - self.K_vw @ r
+                     - self.C_vw @ vr1)
             if R is None:
                 q_new = np.linalg.solve(self.K_hat_b,
-                                        self.M_b @ (c.a0 * q + c.a2 * qd + c.a3 * qa)
-                                        + self.C_b @ (c.a1 * q + c.a4 * qd + c.a5 * qa))
+                                        c.history_load(self.M_b, self.C_b, q, qd, qa))
                 x_new = self.A_inv @ rhs_v
             else:
+                # the two history vectors are needed apart (the contact rows act on each), so
+                # the bridge's history load is summed here rather than by history_load
+                hc_v = c.a1 * x + c.a4 * xd + c.a5 * xa
                 hm_b = c.a0 * q + c.a2 * qd + c.a3 * qa
                 hc_b = c.a1 * q + c.a4 * qd + c.a5 * qa
                 R2 = R.reshape(-1, nb)

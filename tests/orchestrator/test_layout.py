@@ -83,3 +83,26 @@ def test_smooth_rail_has_no_irregularity_arrays():
     itf = WheelRailInterface(layout, time_grid(s, layout), None)
     assert itf.motion is None and itf.loads is None
     assert itf.positions.shape[1] == 4
+
+
+def test_channel_addresses_name_what_the_fmus_and_the_kernel_have(fmu_dir):
+    """Every channel's address builds its public name back, names an output the built FMUs
+    really have (read from their modelDescription.xml, not from our tables), and, for a body,
+    a DOF of the vehicle kernel."""
+    from fmpy import read_model_description
+
+    from fmus.vehicle.kernel import DOF_NAMES
+    from orchestrator.coupling.observers import channel_catalogue
+
+    outputs = {name: {v.name for v in read_model_description(str(fmu_dir / name))
+                      .modelVariables if v.causality == "output"}
+               for name in ("Vehicle.fmu", "Bridge.fmu")}
+    catalogue = channel_catalogue(2, 3)
+    assert len(catalogue) == 3 * 5 + 2 * (3 * 10 + 4 * 3)
+    for name, spec in catalogue.items():
+        a = spec.address
+        assert a.name == name and spec.variable == a.variable and spec.source == a.instance
+        fmu = "Bridge.fmu" if a.subsystem == "bridge" else "Vehicle.fmu"
+        assert a.variable in outputs[fmu], (name, a.variable)
+        if a.subsystem in ("body", "bogie"):
+            assert a.dof in DOF_NAMES
