@@ -17,12 +17,13 @@ import logging
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from fnmatch import fnmatchcase
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from fmus.bridge.kernel import BridgeParams
 from fmus.vehicle.kernel import PRESETS, VehicleParams
 from pdem.irregularity import PARTITIONS, PLACEMENTS, STEPS_PER_PERIOD
 from pdem.psd import PSD_FAMILIES, GermanHighSpeedPSD
@@ -54,6 +55,8 @@ __all__ = [
 
 #: The FMI parameter names of ``Vehicle.fmu`` a car type defines (docs/interfaces.md), SI units.
 CAR_PARAMETERS: tuple[str, ...] = VehicleParams.names()
+#: The bridge parameters ``BridgeParams`` checks.
+BRIDGE_PARAMETERS: tuple[str, ...] = tuple(f.name for f in fields(BridgeParams))
 
 #: Irregularity case → the fields (rows of ``TrackIrregularity.evaluate``) it excites.
 IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
@@ -398,6 +401,9 @@ def _number(section: Mapping, key: str, prefix: str, *, low=None, high=None,
     bad_low = low is not None and (value <= low if low_open else value < low)
     bad_high = high is not None and (value >= high if high_open else value > high)
     if bad_low or bad_high:
+        if low is None:
+            raise StudyError(name, f"must be {'below' if high_open else 'at most'} {high}, "
+                                   f"got {value!r}")
         raise StudyError(name, f"must be in {rng}, got {value!r}")
     return int(value) if integer else float(value)
 
@@ -482,6 +488,10 @@ def _car_fmus(table: Any, n_cars: int) -> dict[int, str]:
 def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> Study:
     """Validate a merged study dict (every section present) and build a :class:`Study`.
 
+    Each section has its own validator below (``_train`` … ``_engine``); the models own their
+    ranges (``VehicleParams``, ``BridgeParams``, the registries of engines, couplings and
+    channels), and the sections that depend on others get what they need as arguments.
+
     Parameters
     ----------
     data : mapping
@@ -502,9 +512,19 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         if key not in sections:
             raise StudyError(key, f"is not a known section (known: {list(sections)})")
 
-    # train -----------------------------------------------------------------------------------
-    tr = data["train"]
-    car_types = data["car_types"]
+    train = _train(data["train"], data["car_types"])
+    bridge = _bridge(data["bridge"])
+    track = _track(data["track"])
+    run = _run(data["run"], track, train)
+    coupling = _coupling(data["coupling"])
+    output = _output(data["output"], train.n_cars, bridge.n_spans)
+    engine = _engine(data["engine"], train)
+    return Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
+                 output=output, engine=engine, data=data)
+
+
+def _train(tr: Mapping, car_types: Mapping) -> TrainConfig:
+    """``[train]`` with ``[car_types]``: every car checked by ``VehicleParams``."""
     names = tr.get("cars")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise StudyError("train.cars", f"must be a non-empty list of car type names, got {names!r}")
@@ -534,34 +554,46 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         params.update(overrides.get(str(i), {}))
         prefix = f"train.overrides.{i}" if str(i) in overrides else f"car_types.{n}"
         cars.append(_check_car(params, prefix))
-    train = TrainConfig(car_types=tuple(names), cars=tuple(cars), speed_kmh=speed,
+    return TrainConfig(car_types=tuple(names), cars=tuple(cars), speed_kmh=speed,
                         fmus=_car_fmus(tr.get("fmus", {}), len(names)))
 
-    # bridge ----------------------------------------------------------------------------------
-    br = data["bridge"]
+
+def _bridge(br: Mapping) -> BridgeConfig:
+    """``[bridge]``: the study's bounds, then ``BridgeParams``'s own checks."""
     n_modes = br.get("n_modes")
+    # the study checks types and sanity bounds the kernel has no reason to state (a bridge of
+    # 50 spans, an eccentricity of 20 m); the ranges of the physics are BridgeParams's below
     bridge = BridgeConfig(
-        n_spans=_number(br, "n_spans", "bridge", low=1, high=50, low_open=False, integer=True),
-        span_length=_number(br, "span_length", "bridge", low=0.0, high=1000.0),
-        n_elements=_number(br, "n_elements", "bridge", low=1, high=1000, low_open=False,
-                           integer=True),
-        m=_number(br, "m", "bridge", low=0.0),
-        EI_y=_number(br, "EI_y", "bridge", low=0.0),
-        EI_z=_number(br, "EI_z", "bridge", low=0.0),
-        GI_t=_number(br, "GI_t", "bridge", low=0.0),
-        I_0=_number(br, "I_0", "bridge", low=0.0),
-        rho=_number(br, "rho", "bridge", low=0.0),
-        E=_number(br, "E", "bridge", low=0.0),
-        damping_ratio=_number(br, "damping_ratio", "bridge", low=0.0, high=1.0, low_open=False,
-                              high_open=True),
+        n_spans=_number(br, "n_spans", "bridge", high=50, integer=True),
+        span_length=_number(br, "span_length", "bridge", high=1000.0),
+        n_elements=_number(br, "n_elements", "bridge", high=1000, integer=True),
+        m=_number(br, "m", "bridge"),
+        EI_y=_number(br, "EI_y", "bridge"),
+        EI_z=_number(br, "EI_z", "bridge"),
+        GI_t=_number(br, "GI_t", "bridge"),
+        I_0=_number(br, "I_0", "bridge"),
+        rho=_number(br, "rho", "bridge"),
+        E=_number(br, "E", "bridge"),
+        damping_ratio=_number(br, "damping_ratio", "bridge"),
         e=_number(br, "e", "bridge", low=-20.0, high=20.0, low_open=False),
         h4=_number(br, "h4", "bridge", low=-20.0, high=20.0, low_open=False),
-        n_modes=None if n_modes is None else _number(br, "n_modes", "bridge", low=0, high=10000,
-                                                     low_open=False, integer=True),
+        n_modes=None if n_modes is None else _number(br, "n_modes", "bridge", high=10000,
+                                                     integer=True),
     )
+    kernel = {name: getattr(bridge, name) for name in BRIDGE_PARAMETERS
+              if getattr(bridge, name) is not None}
+    try:  # the kernel's own checks (e.g. n_elements >= 2): the model owns its ranges
+        BridgeParams(**kernel)
+    except ValueError as exc:
+        key = str(exc).split()[0]
+        if key not in BRIDGE_PARAMETERS:
+            raise StudyError("bridge", str(exc)) from None
+        raise StudyError(f"bridge.{key}", str(exc)[len(key) + 1:]) from None
+    return bridge
 
-    # track -----------------------------------------------------------------------------------
-    tk = data["track"]
+
+def _track(tk: Mapping) -> TrackConfig:
+    """``[track]``: the irregularity model's choices and band."""
     track = TrackConfig(
         irregularity=_choice(tk, "irregularity", "track", tuple(IRREGULARITY_CASES)),
         psd=_choice(tk, "psd", "track", PSD_NAMES),
@@ -585,9 +617,11 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         raise StudyError("track.wavelength_max",
                          f"must exceed track.wavelength_min = {track.wavelength_min} m, "
                          f"got {track.wavelength_max}")
+    return track
 
-    # run -------------------------------------------------------------------------------------
-    rn = data["run"]
+
+def _run(rn: Mapping, track: TrackConfig, train: TrainConfig) -> RunConfig:
+    """``[run]``: the step is shrunk to what the irregularity model admits at the speed."""
     dt_req = _number(rn, "dt", "run", low=0.0, high=0.1)
     dt = dt_req
     if track.irregularity != "none":
@@ -599,41 +633,46 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
                 "time step reduced from %g s to %g s (= dt/%d): the shortest wavelength %g m at "
                 "%g km/h needs at least %d steps per period", dt_req, dt, factor,
                 track.wavelength_min, train.speed_kmh, STEPS_PER_PERIOD)
-    run = RunConfig(
+    return RunConfig(
         dt=dt,
         dt_requested=dt_req,
         run_in=_number(rn, "run_in", "run", low=0.0, high=10000.0, low_open=False),
         tail=_number(rn, "tail", "run", low=0.0, high=100.0, low_open=False),
     )
 
-    # coupling --------------------------------------------------------------------------------
-    cp = data["coupling"]
-    coupling = CouplingConfig(
+
+def _coupling(cp: Mapping) -> CouplingConfig:
+    """``[coupling]``: a name of the algorithm registry and its loop settings."""
+    return CouplingConfig(
         name=_choice(cp, "name", "coupling", tuple(ALGORITHMS)),
         max_iterations=_number(cp, "max_iterations", "coupling", low=2, high=1000,
                                low_open=False, integer=True),
         tolerance=_number(cp, "tolerance", "coupling", low=0.0, high=1.0),
     )
 
-    # output ----------------------------------------------------------------------------------
-    chans = data["output"].get("channels")
+
+def _output(out: Mapping, n_cars: int, n_spans: int) -> OutputConfig:
+    """``[output]``: every pattern must match a channel of the catalogue."""
+    chans = out.get("channels")
     if not isinstance(chans, list) or not chans or not all(isinstance(c, str) for c in chans):
         raise StudyError("output.channels", f"must be a non-empty list of name patterns, "
                                             f"got {chans!r}")
-    precision = data["output"].get("precision", 32)
+    precision = out.get("precision", 32)
     if isinstance(precision, bool) or precision not in (32, 64):
         raise StudyError("output.precision", f"must be 32 or 64 (bits of the stored samples), "
                                              f"got {precision!r}")
     output = OutputConfig(channels=tuple(chans), precision=int(precision))
-    known = list(channel_catalogue(train.n_cars, bridge.n_spans))
+    known = list(channel_catalogue(n_cars, n_spans))
     for pattern in chans:
         if not any(fnmatchcase(n, pattern) for n in known):
             raise StudyError("output.channels",
                              f"pattern {pattern!r} matches no channel (e.g. "
                              f"'bridge.span1.mid.z', 'car1.body.az', 'car1.wheelset1.Fz')")
+    return output
 
-    # engine ----------------------------------------------------------------------------------
-    en = data["engine"]
+
+def _engine(en: Mapping, train: TrainConfig) -> EngineConfig:
+    """``[engine]``: a name of the engine registry and what it can run."""
     fmu_dir = en.get("fmu_dir", "")
     if not isinstance(fmu_dir, str):
         raise StudyError("engine.fmu_dir", f"must be a directory path (text), got {fmu_dir!r}")
@@ -651,9 +690,7 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         raise StudyError("train.fmus", f"names vehicle FMUs for cars {sorted(train.fmus)}, which "
                                        f"only the cosim engine runs (engine.name is "
                                        f"{engine.name!r})")
-
-    return Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
-                 output=output, engine=engine, data=data)
+    return engine
 
 
 # --------------------------------------------------------------------------------------------

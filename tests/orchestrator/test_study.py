@@ -32,8 +32,9 @@ def _run_cli(tmp_path, capsys, *args, config_text=None):
     ([], "[track]\nn_components = 2.5\n", "track.n_components must be an integer"),
     ([], "[track]\npartition = 'random'\n", "track.partition must be one of"),
     ([], "[track]\nmodulation_c = -0.7\n", "track.modulation_c must be in (0.0, 10.0]"),
-    ([], "[bridge]\nn_spans = 0\n", "bridge.n_spans must be in [1, 50]"),
-    ([], "[bridge]\ndamping_ratio = 1.5\n", "bridge.damping_ratio must be in [0.0, 1.0)"),
+    ([], "[bridge]\nn_spans = 0\n", "bridge.n_spans must be an integer >= 1"),  # BridgeParams
+    ([], "[bridge]\nn_spans = 51\n", "bridge.n_spans must be at most 50"),  # the study's bound
+    ([], "[bridge]\ndamping_ratio = 1.5\n", "bridge.damping_ratio must be in [0, 1)"),
     ([], "[bridge]\nEI_y = 'stiff'\n", "bridge.EI_y must be a number"),
     ([], "[coupling]\nmax_iterations = 1\n", "coupling.max_iterations must be in [2, 1000]"),
     ([], "[train]\ncars = ['tractor', 'locomotive']\n", "train.cars car 2 has type 'locomotive'"),

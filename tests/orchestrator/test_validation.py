@@ -1,0 +1,91 @@
+"""Every invalid model parameter is refused by the study, before the run, with exit code 2 and
+the setting named: the study asks the models (``VehicleParams``, ``BridgeParams``) rather than
+repeating their ranges.
+
+The cases are found by asking each kernel which values it rejects (0, −1, a fraction, 1 for every
+parameter), so every range check of both kernels is swept, including ones added later.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from fmus.bridge.kernel import BridgeParams
+from fmus.vehicle.kernel import TRAILER, VehicleParams
+from orchestrator.cli.main import main
+
+PROBES = (0.0, -1.0, 0.5, 1.0)
+
+
+def _rejected(cls, base: dict, name: str, value: float) -> bool:
+    try:
+        cls(**{**base, name: value})
+    except ValueError:
+        return True
+    return False
+
+
+def _vehicle_cases():
+    base = TRAILER.as_dict()
+    cases = [(name, value) for name in VehicleParams.names() for value in PROBES
+             if _rejected(VehicleParams, base, name, value)]
+    # the two geometric checks: bogie wheelsets overlapping (d >= s), a car shorter than its bogies
+    cases += [("d", base["s"]), ("L_c", base["s"] + base["d"])]
+    return cases
+
+
+def _bridge_cases():
+    base = {f.name: getattr(BridgeParams(), f.name) for f in dataclasses.fields(BridgeParams)}
+    return [(name, value) for name in base for value in PROBES
+            if _rejected(BridgeParams, base, name, value)]
+
+
+VEHICLE_CASES = _vehicle_cases()
+BRIDGE_CASES = _bridge_cases()
+
+
+def test_the_sweep_covers_every_parameter_with_a_range():
+    """Not vacuous: every vehicle parameter but the three signed heights ``h1``, ``h2``, ``h3`` has a lower
+    bound (positive or non-negative), and so has every bridge parameter but the two levers ``e``
+    and ``h4``; ``n_elements = 1`` is one."""
+    assert {n for n, _ in VEHICLE_CASES} == set(VehicleParams.names()) - {"h1", "h2", "h3"}
+    assert {n for n, _ in BRIDGE_CASES} == {f.name for f in dataclasses.fields(BridgeParams)} \
+        - {"e", "h4"}
+    assert ("n_elements", 1.0) in BRIDGE_CASES
+
+
+def _run(tmp_path, capsys, text: str) -> tuple[int, str]:
+    study = tmp_path / "bad.toml"
+    study.write_text(text)
+    code = main(["-q", "run", "--config", str(study), "--out", str(tmp_path / "r.h5")])
+    return code, capsys.readouterr().err
+
+
+def test_one_element_per_span_is_refused_before_the_run(tmp_path, capsys):
+    """The defect of issue 14: BridgeParams needs two elements, the study used to accept one and
+    the run failed with exit 1."""
+    code, err = _run(tmp_path, capsys, "[bridge]\nn_elements = 1\n")
+    assert code == 2 and "bridge.n_elements" in err and ">= 2" in err
+    assert not (tmp_path / "r.h5").exists()
+
+
+@pytest.mark.parametrize("name, value", BRIDGE_CASES)
+def test_every_bridge_range_check_exits_2_naming_the_setting(tmp_path, capsys, name, value):
+    text = f"[bridge]\n{name} = {int(value) if value.is_integer() else value}\n"
+    code, err = _run(tmp_path, capsys, text)
+    assert code == 2, err
+    assert f"bridge.{name}" in err
+    assert not (tmp_path / "r.h5").exists()
+
+
+@pytest.mark.parametrize("name, value", VEHICLE_CASES)
+def test_every_vehicle_range_check_exits_2_naming_the_setting(tmp_path, capsys, name, value):
+    text = f'[train]\ncars = ["trailer"]\n[train.overrides.1]\n{name} = {value}\n'
+    code, err = _run(tmp_path, capsys, text)
+    assert code == 2, err
+    # a cross-check of two parameters (d < s, 2 (s + d) <= L_c) names the one it states
+    named = {"s": ("s", "d"), "d": ("d",), "L_c": ("L_c",)}.get(name, (name,))
+    assert any(f"train.overrides.1.{n} " in err for n in named), err
+    assert not (tmp_path / "r.h5").exists()
