@@ -164,7 +164,7 @@ def check_budget(est: Estimate, *, steps: str, samples: str | None = None,
     steps : str
         The setting behind the step count (:func:`step_setting`).
     samples : str, optional
-        The setting behind the sample count (``"--points"``, ``"--samples"``).
+        The setting behind the sample count (``"points"``, ``"samples"``).
     out : str or Path, optional
         The result file, whose folder must have room for ``est.disk``.
 

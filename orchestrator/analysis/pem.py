@@ -126,7 +126,7 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
     if n_wavenumbers is not None and (isinstance(n_wavenumbers, bool)
                                       or int(n_wavenumbers) != n_wavenumbers
                                       or n_wavenumbers < 2):
-        raise StudyError("--wavenumbers", f"must be an integer >= 2, got {n_wavenumbers!r}")
+        raise StudyError("wavenumbers", f"must be an integer >= 2, got {n_wavenumbers!r}")
     model = fixed_frequency_model(study, n_wavenumbers)
     study = study.with_overrides({"output.channels": list(channels)})
     n_columns = 2 * model.n_total + 2
@@ -169,7 +169,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     """
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
-        raise StudyError("--out", f"must be an HDF5 file name ending in .h5, got {out}")
+        raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
     refusal = pem_refusal(study)
     if refusal is not None:
         raise StudyError(*refusal)
@@ -190,7 +190,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
             "samples_wall_time": wall, "statistics_wall_time": 0.0}
     key = json.dumps({"method": "pem", "n_wavenumbers": model.n_wavenumbers,
                       "quadrature": meta["quadrature"]}, sort_keys=True)
-    with output_lock(path, "--out"):
+    with output_lock(path, "out"):
         check_replaceable(path, overwrite, command="pem", replaceable=("pem",))
         tmp = temporary_path(path)  # written whole, then renamed into place
         writer = ResultWriter(tmp, study_toml=study.stored_toml_text, engine=MonolithicEngine.name,

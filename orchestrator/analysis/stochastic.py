@@ -195,7 +195,7 @@ class StochasticSettings:
         if self.keep_samples is not None and (isinstance(self.keep_samples, bool)
                                               or int(self.keep_samples) != self.keep_samples
                                               or self.keep_samples < 0):
-            raise StudyError("--keep-samples", f"must be a non-negative integer, got "
+            raise StudyError("keep_samples", f"must be a non-negative integer, got "
                                                f"{self.keep_samples!r}")
 
 
@@ -362,12 +362,12 @@ def _check_existing(path: Path, study: Study, meta: Mapping[str, object],
         f = h5py.File(path, "r")
     except OSError as exc:
         raise ResultFileError(f"cannot resume {path}: not a readable HDF5 file ({exc}); use "
-                              "--overwrite or another --out") from None
+                              "`overwrite` or another `out`") from None
     with f:
         if "study" not in f.attrs or "channels" not in f or "done" not in f:
             raise ResultFileError(f"cannot resume {path}: not a trainbridge result file (it "
-                                  "lacks the study, channels or done markers); use --overwrite "
-                                  "to replace it, or another --out")
+                                  "lacks the study, channels or done markers); use `overwrite` "
+                                  "to replace it, or another `out`")
         problems = []
         text = f.attrs.get("study")
         if text is not None and text != study.stored_toml_text:
@@ -395,7 +395,7 @@ def _check_existing(path: Path, study: Study, meta: Mapping[str, object],
                 problems.append("its representative points differ")
     if problems:
         raise ResultFileError(f"cannot resume {path}: " + "; ".join(problems)
-                              + " (rerun with --overwrite to replace it, or choose another --out)")
+                              + " (rerun with `overwrite` to replace it, or choose another `out`)")
 
 
 def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
@@ -422,14 +422,14 @@ def _check_size(study: Study, engine: str | None, settings: StochasticSettings |
                 n_samples: int, n_dim: int, setting: str, out) -> None:
     """Refuse, before the points are drawn, a study that cannot fit (:mod:`.budget`).
 
-    ``setting`` is ``--points`` for PDEM (every history kept, the GPDEE reads them) and
-    ``--samples`` for MCS (histories of the first ``keep_samples``, statistics streamed)."""
-    check_output_folder(out, "--out")
+    ``setting`` is ``points`` for PDEM (every history kept, the GPDEE reads them) and
+    ``samples`` for MCS (histories of the first ``keep_samples``, statistics streamed)."""
+    check_output_folder(out, "out")
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     batch = settings.batch_size or (min(50, n_samples) if engine_class(engine).supports_batch
                                     else 1)
-    pdem = setting == "--points"
+    pdem = setting == "points"
     kept = n_samples if pdem else default_keep_samples("mcs", n_samples) \
         if settings.keep_samples is None else min(n_samples, int(settings.keep_samples))
     check_budget(estimate(study, n_samples=n_samples, n_dim=n_dim, n_channels=len(names),
@@ -489,7 +489,7 @@ class _RunningStatistics:
                 raise ResultFileError(f"cannot resume {writer.path}: its running statistics of "
                                       f"{name} do not match its {n_done} finished samples "
                                       "(written by an older version or damaged); use "
-                                      "--overwrite or another --out")
+                                      "`overwrite` or another `out`")
             self.moments[name] = WeightedMoments.from_state({
                 "mean": writer.read(f"{base}/mean"), "m2": writer.read(f"{base}/m2"),
                 "weight": writer.attr("weight", 0.0, f"{base}/mean"), "count": n_done})
@@ -502,7 +502,7 @@ class _RunningStatistics:
                     raise ResultFileError(
                         f"cannot resume {writer.path}: its histogram of {name} has "
                         f"{state['counts'].shape} instants x bins, these settings "
-                        f"{(hist_steps.size, n_bins)} (the --pdf-every and --grid of the "
+                        f"{(hist_steps.size, n_bins)} (the `pdf_every` and `grid` of the "
                         "first run)")
                 self.hist[name] = AlignedHistogram.from_state(state)
 
@@ -555,16 +555,16 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-        raise StudyError("--workers", f"must be a positive integer, got {workers!r}")
+        raise StudyError("workers", f"must be a positive integer, got {workers!r}")
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
-        raise StudyError("--out", f"must be an HDF5 file name ending in .h5, got {out}")
+        raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
     if figures is not None:
-        check_figure_folder(figures, "--figures")
-    check_output_folder(path, "--out")
+        check_figure_folder(figures, "figures")
+    check_output_folder(path, "out")
     fmus = fmu_record(study, settings.fmu_dir) if engine_class(engine).runs_fmus else "[]"
     meta = dict(meta, fmus=fmus)
-    with output_lock(path, "--out"):
+    with output_lock(path, "out"):
         return _run_locked(study, method, points, probabilities, meta, engine=engine,
                            workers=workers, scheduler=scheduler, out=out, figures=figures,
                            settings=settings, overwrite=overwrite, progress=progress, pool=pool)
@@ -594,7 +594,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     if keep is None:
         keep = default_keep_samples(method, n)
     if method == "pdem" and keep != n:
-        raise StudyError("--keep-samples", f"a PDEM study keeps every history (its GPDEE needs "
+        raise StudyError("keep_samples", f"a PDEM study keeps every history (its GPDEE needs "
                                            f"them): {n}, got {keep}")
     keep = min(int(keep), n)
     meta = {**meta, "keep_samples": keep}
@@ -857,22 +857,22 @@ def _pdem_points(model, n_points, point_set_name, seed):
     name = point_set_name or ("theta" if rf else "gp")
     if name == "theta":
         if not rf:
-            raise StudyError("--point-set", "'theta' needs track.representation = "
+            raise StudyError("point_set", "'theta' needs track.representation = "
                                             "'random-function'")
         n = model.exact_points if n_points is None else n_points
         if isinstance(n, bool) or int(n) != n or n < 2:
-            raise StudyError("--points", f"must be an integer >= 2, got {n!r}")
+            raise StudyError("points", f"must be an integer >= 2, got {n!r}")
         points, prob = model.theta_points(int(n))
         return name, points, prob
     n = 300 if n_points is None else n_points
     if isinstance(n, bool) or int(n) != n or n < 2:
-        raise StudyError("--points", f"must be an integer >= 2, got {n!r}")
+        raise StudyError("points", f"must be an integer >= 2, got {n!r}")
     try:
         points, prob = point_set(name, int(n), model.n_dim, rng=seed)
     except ValueError as exc:
-        raise StudyError("--point-set", str(exc)) from None
+        raise StudyError("point_set", str(exc)) from None
     if rf and np.any(points <= 0.0):
-        raise StudyError("--point-set", f"{name!r} has coordinates at 0, which the "
+        raise StudyError("point_set", f"{name!r} has coordinates at 0, which the "
                                         "random-function representation's normal coordinates "
                                         "cannot take")
     return name, points, prob
@@ -931,7 +931,7 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
         Some samples failed (the others are written; a rerun retries the failed ones).
     """
     if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
-        raise StudyError("--seed", f"must be a non-negative integer, got {seed!r}")
+        raise StudyError("seed", f"must be a non-negative integer, got {seed!r}")
     model = irregularity_model(study)
     if model is None:
         raise StudyError("track.irregularity", "is 'none': PDEM needs a random irregularity")
@@ -939,8 +939,8 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
         getattr(model, "representation", "shf") == "random-function"
     n_check = n_points if n_points is not None else (model.exact_points if theta else 300)
     if isinstance(n_check, bool) or int(n_check) != n_check or n_check < 2:
-        raise StudyError("--points", f"must be an integer >= 2, got {n_check!r}")
-    _check_size(study, engine, settings, int(n_check), model.n_dim, "--points", out)
+        raise StudyError("points", f"must be an integer >= 2, got {n_check!r}")
+    _check_size(study, engine, settings, int(n_check), model.n_dim, "points", out)
     point_set_name, points, prob = _pdem_points(model, n_points, point_set_name, seed)
     meta = {"method": "pdem", "point_set": point_set_name, "n_samples": int(points.shape[0]),
             "point_seed": -1 if seed is None else int(seed)}
@@ -970,13 +970,13 @@ def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int =
     StochasticOutcome
     """
     if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < 2:
-        raise StudyError("--samples", f"must be an integer >= 2, got {n_samples!r}")
+        raise StudyError("samples", f"must be an integer >= 2, got {n_samples!r}")
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise StudyError("--seed", f"must be a non-negative integer, got {seed!r}")
+        raise StudyError("seed", f"must be a non-negative integer, got {seed!r}")
     model = irregularity_model(study)
     if model is None:
         raise StudyError("track.irregularity", "is 'none': MCS needs a random irregularity")
-    _check_size(study, engine, settings, int(n_samples), model.n_dim, "--samples", out)
+    _check_size(study, engine, settings, int(n_samples), model.n_dim, "samples", out)
     points, prob = mc_points(int(n_samples), model.n_dim, rng=int(seed))
     meta = {"method": "mcs", "point_set": "mc", "n_samples": int(n_samples),
             "point_seed": int(seed)}

@@ -67,10 +67,10 @@ def parse_speeds(text: str) -> list[float]:
         else:
             speeds = [float(p) for p in text.split(",") if p.strip()]
     except ValueError:
-        raise StudyError("--speeds", f"must be START:STOP:STEP (e.g. 60:420:30) or a comma "
+        raise StudyError("speeds", f"must be START:STOP:STEP (e.g. 60:420:30) or a comma "
                                      f"list of km/h, got {text!r}") from None
     if not speeds or any(not (0 < v <= 600) for v in speeds):
-        raise StudyError("--speeds", f"every speed must be in (0, 600] km/h, got {text!r}")
+        raise StudyError("speeds", f"every speed must be in (0, 600] km/h, got {text!r}")
     return speeds
 
 
@@ -212,11 +212,11 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     speeds = [float(v) for v in speeds_kmh]
     for case in cases:
         if case not in IRREGULARITY_CASES or case == "none":
-            raise StudyError("--cases", f"each case must be one of "
+            raise StudyError("cases", f"each case must be one of "
                                         f"{[c for c in IRREGULARITY_CASES if c != 'none']}, "
                                         f"got {case!r}")
     if not speeds:
-        raise StudyError("--speeds", "must name at least one speed")
+        raise StudyError("speeds", "must name at least one speed")
     settings = settings or StochasticSettings(
         channels=SWEEP_CHANNELS + tuple(c for chans in SWEEP_INDICES.values() for c in chans),
         densities=(_FIG8_CHANNEL,))

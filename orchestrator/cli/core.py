@@ -7,6 +7,7 @@ import json
 
 from ..config.study import IRREGULARITY_CASES
 from ..engines.registry import ENGINES
+from ..errors import StudyError
 from .main import InputError, _Formatter, add_study_arguments, study_from_args
 
 __all__ = ["register"]
@@ -18,6 +19,8 @@ def _cmd_build(args) -> int:
     try:
         vehicle, bridge = build_fmus(out=args.out, n_contacts=args.contacts, native=args.native,
                                      fmi=args.fmi)
+    except StudyError:  # names a parameter: main() turns it into the flag
+        raise
     except ValueError as exc:
         raise InputError(str(exc)) from None
     print(f"wrote {vehicle}")

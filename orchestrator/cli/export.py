@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..errors import StudyError
 from .main import InputError, _Formatter
 
 __all__ = ["register"]
@@ -40,6 +41,8 @@ def _cmd_export(args) -> int:
             print(f"wrote {len(written)} CSV files to {args.csv}")
         else:
             print(f"wrote {export_mat(path, args.mat, channels, positions)}")
+    except StudyError:  # names a parameter: main() turns it into the flag
+        raise
     except ValueError as exc:
         raise InputError(str(exc)) from None
     return 0

@@ -14,8 +14,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from ..config.study import load_study
 
@@ -83,6 +84,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _flag_names(parser: argparse.ArgumentParser) -> dict[str, str]:
+    """Parameter name → flag, read from the parser itself (``fmu_dir`` → ``--fmu-dir``): every
+    option's ``dest`` in every subcommand, with its long option string."""
+    flags: dict[str, str] = {}
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings:
+                flags.setdefault(action.dest, max(action.option_strings, key=len))
+    return flags
+
+
+def as_flags(exc: StudyError, flags: Mapping[str, str]) -> str:
+    """The message of ``exc`` for a command-line user: the library names parameters (the
+    setting, and other parameters in backticks, e.g. ``pass `overwrite```), the command line
+    names the flags that set them (``--overwrite``). Study settings (``train.speed_kmh``) are
+    kept: they are the study file's keys."""
+    return f"{flags.get(exc.setting, exc.setting)} {_with_flags(exc.message, flags)}"
+
+
+def _with_flags(text: str, flags: Mapping[str, str]) -> str:
+    """``text`` with every backticked parameter name that is a flag's replaced by the flag."""
+    return re.sub(r"`(\w+)`", lambda m: flags.get(m.group(1), m.group(0)), text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code (``sys.exit(main())``)."""
     parser = build_parser()
@@ -94,8 +123,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     try:
         return int(args.func(args) or 0)
-    except (StudyError, InputError) as exc:
-        print(f"trainbridge {args.command}: error: {exc}", file=sys.stderr)
+    except StudyError as exc:
+        print(f"trainbridge {args.command}: error: {as_flags(exc, _flag_names(parser))}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except InputError as exc:  # may wrap a library message that names parameters
+        print(f"trainbridge {args.command}: error: {_with_flags(str(exc), _flag_names(parser))}",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"trainbridge {args.command}: interrupted", file=sys.stderr)

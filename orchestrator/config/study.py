@@ -326,14 +326,14 @@ def load_study(path: str | Path | None = None,
         try:
             text = p.read_text(encoding="utf-8")
         except OSError as exc:
-            raise StudyError("--config", f"cannot be read: {exc}") from None
+            raise StudyError("config", f"cannot be read: {exc}") from None
         except UnicodeDecodeError as exc:
-            raise StudyError("--config", f"{p} is not a TOML study file (not UTF-8 text: byte "
+            raise StudyError("config", f"{p} is not a TOML study file (not UTF-8 text: byte "
                                          f"{exc.start} is {exc.object[exc.start]:#04x})") from None
         try:
             user = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise StudyError("--config", f"is not valid TOML ({p}): {exc}") from None
+            raise StudyError("config", f"is not valid TOML ({p}): {exc}") from None
         _merge(data, user, prefix="")
     data = _apply_overrides(data, overrides or {})
     return study_from_dict(data, _validated_keys=True)

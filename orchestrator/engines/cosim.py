@@ -90,7 +90,7 @@ class CosimSystem:
             raise ValueError(
                 f"the train has {self.n_wheelsets} wheelsets but {Path(bridge_fmu).name} has "
                 f"{self.n_slots} contact slots; rebuild it with "
-                f"`trainbridge build --contacts {self.n_wheelsets}`")
+                f"trainbridge build `contacts` {self.n_wheelsets}")
         self.vehicles = [self.vehicle_archives[Path(path)].instantiate(f"car{i}")
                          for i, path in enumerate(per_car, start=1)]
         self.bridge = self.bridge_archive.instantiate("bridge")

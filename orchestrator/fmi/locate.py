@@ -56,17 +56,17 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32,
     paths = d / "Vehicle.fmu", d / "Bridge.fmu"
     for p in paths:
         if not p.is_file():
-            raise StudyError("--fmu-dir", f"{d}: {p} does not exist (build it with "
-                                          f"`trainbridge build --out {d}`)")
+            raise StudyError("fmu_dir", f"{d}: {p} does not exist (build it with "
+                                          f"trainbridge build `out` {d})")
         problem = fmu_problem(p)
         if problem:
-            raise StudyError("--fmu-dir", f"{d}: {p} is {problem}; rebuild it with "
-                                          f"`trainbridge build --out {d}`")
+            raise StudyError("fmu_dir", f"{d}: {p} is {problem}; rebuild it with "
+                                          f"trainbridge build `out` {d}")
         version = fmi_version_of(p)
         if version != f"{fmi}.0":
-            raise StudyError("--fmu-dir", f"{d}: {p.name} is FMI {version}, but engine.fmi "
-                                          f"is {fmi} (build it with `trainbridge build "
-                                          f"--fmi {fmi} --out {d}`)")
+            raise StudyError("fmu_dir", f"{d}: {p.name} is FMI {version}, but engine.fmi "
+                                          f"is {fmi} (build it with trainbridge build "
+                                          f"`fmi` {fmi} `out` {d})")
     return paths
 
 

@@ -232,7 +232,7 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
     """
     out = Path(out)
     if out.suffix != ".ssp":
-        raise ValueError(f"--out must end in .ssp, got {out.name}")
+        raise ValueError(f"`out` must end in .ssp, got {out.name}")
     layout = train_layout(study.train.cars)
     vehicle, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
                                   n_contacts=layout.n_contacts)

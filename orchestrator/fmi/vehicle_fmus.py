@@ -154,8 +154,8 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
     have_native = study.engine.fmi == 2 and native.is_file()
     if choice == "native" and not have_native:
         raise StudyError("engine.vehicle_fmu",
-                         f"is 'native' but {native} does not exist (build it with `trainbridge "
-                         f"build --native --out {python_vehicle.parent}`, which needs CMake and "
+                         f"is 'native' but {native} does not exist (build it with trainbridge "
+                         f"build `native` `out` {python_vehicle.parent}, which needs CMake and "
                          "a C compiler), or choose 'python'")
     default_kind = "native" if choice == "native" or (choice == "auto" and have_native) \
         else "python"

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import StudyError
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["read_export", "export_csv", "export_mat", "result_info", "mat_name", "slice_positions"]
@@ -91,8 +93,8 @@ def read_export(path: str | Path, channels: Sequence[str] | None = None,
             for pattern in channels:
                 hits = [n for n in available if fnmatchcase(n, pattern)]
                 if not hits:
-                    raise ValueError(f"--channels: {pattern!r} matches no channel of {path} "
-                                     f"(it has {', '.join(available[:4])}, ...)")
+                    raise StudyError("channels", f"{pattern!r} matches no channel of {path} "
+                                                 f"(it has {', '.join(available[:4])}, ...)")
                 names += [n for n in hits if n not in names]
         front = f["front_position"][()]
         out = {"time": f["time"][()], "front_position": front,

@@ -77,7 +77,7 @@ def _holder(fd: int) -> str:
 
 
 @contextlib.contextmanager
-def output_lock(path: str | Path, setting: str = "--out") -> Iterator[Path]:
+def output_lock(path: str | Path, setting: str = "out") -> Iterator[Path]:
     """Hold the exclusive write lock of ``path`` for the body of a ``with`` block.
 
     Parameters
@@ -112,8 +112,8 @@ def output_lock(path: str | Path, setting: str = "--out") -> Iterator[Path]:
             os.close(fd)
             who = f"process {pid}" if pid else "another process"
             raise StudyError(setting, f"{path} is being written by {who} (lock {lock}); "
-                                      "wait for it to finish or choose another --out "
-                                      "(--overwrite never takes a file from a running "
+                                      "wait for it to finish or choose another `out` "
+                                      "(`overwrite` never takes a file from a running "
                                       "command)") from None
         try:  # the previous holder may have removed the lock file after we opened it
             same = os.stat(lock).st_ino == os.fstat(fd).st_ino

@@ -174,7 +174,7 @@ class ResultWriter:
         if problems:
             f.close()
             raise ResultFileError(f"cannot resume {self.path}: " + "; ".join(problems)
-                                  + " (choose another --out or delete the file)")
+                                  + " (choose another `out` or delete the file)")
 
     # -- samples ------------------------------------------------------------------------------
 
@@ -448,7 +448,7 @@ def _walk_datasets(group, path: Path, setting: str) -> None:
         except (OSError, KeyError, RuntimeError, ValueError) as exc:
             raise ResultFileError(f"{setting} {path} is damaged: {group.name.rstrip('/')}/{key} "
                                   f"cannot be read ({exc}); recompute it (rerun the command "
-                                  "that wrote it with --overwrite)") from None
+                                  "that wrote it with `overwrite`)") from None
         if isinstance(node, h5py.Group):
             _walk_datasets(node, path, setting)
 
@@ -505,7 +505,7 @@ def check_result_file(path: str | Path, setting: str = "FILE", *,
                     raise ResultFileError(
                         f"{setting} {path} is damaged: channels/{name} does not match the "
                         "checksum written with it; recompute it (rerun the command that wrote "
-                        "it with --overwrite)")
+                        "it with `overwrite`)")
         attrs = dict(f.attrs)
         if statistics and "method" in f.attrs:
             missing = missing_statistics(f)
@@ -530,16 +530,16 @@ def check_replaceable(path: Path, overwrite: bool, command: str = "run",
             method = f.attrs.get("method")
             ours = "study" in f.attrs and "channels" in f
     except OSError:
-        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
-                                  "pass --overwrite to replace it, or choose another --out") \
+        raise StudyError("out", f"{path} exists and is not a trainbridge result file; "
+                                  "pass `overwrite` to replace it, or choose another `out`") \
             from None
     if method is not None and method not in replaceable:
-        raise StudyError("--out", f"{path} holds a {str(method).upper()} study; `{command}` "
-                                  "would replace it: pass --overwrite to do so, or choose "
-                                  "another --out")
+        raise StudyError("out", f"{path} holds a {str(method).upper()} study; `{command}` "
+                                  "would replace it: pass `overwrite` to do so, or choose "
+                                  "another `out`")
     if not ours:
-        raise StudyError("--out", f"{path} exists and is not a trainbridge result file; "
-                                  "pass --overwrite to replace it, or choose another --out")
+        raise StudyError("out", f"{path} exists and is not a trainbridge result file; "
+                                  "pass `overwrite` to replace it, or choose another `out`")
 
 
 def write_run(path: str | Path, result, study_toml: str,

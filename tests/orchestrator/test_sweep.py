@@ -18,7 +18,7 @@ def test_parse_speeds():
     assert parse_speeds("60:420:30") == [60.0 + 30 * k for k in range(13)]  # the paper's 13
     assert parse_speeds("180, 300") == [180.0, 300.0]
     for bad in ("60:420", "420:60:30", "0,100", "fast"):
-        with pytest.raises(StudyError, match="--speeds"):
+        with pytest.raises(StudyError, match="^speeds "):  # the parameter; the CLI says --speeds
             parse_speeds(bad)
 
 

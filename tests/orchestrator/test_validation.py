@@ -89,3 +89,30 @@ def test_every_vehicle_range_check_exits_2_naming_the_setting(tmp_path, capsys, 
     named = {"s": ("s", "d"), "d": ("d",), "L_c": ("L_c",)}.get(name, (name,))
     assert any(f"train.overrides.1.{n} " in err for n in named), err
     assert not (tmp_path / "r.h5").exists()
+
+
+def test_library_errors_name_parameters_and_the_cli_names_flags(tmp_path, capsys):
+    """``run_pdem`` says ``points``; ``trainbridge pdem`` says ``--points`` (one translation,
+    read from the parser: ``orchestrator.cli.main.as_flags``)."""
+    from orchestrator.analysis.stochastic import run_pdem
+    from orchestrator.config.study import load_study
+    from orchestrator.errors import StudyError
+
+    with pytest.raises(StudyError) as info:
+        run_pdem(load_study(), out=tmp_path / "p.h5", n_points=1)
+    assert info.value.setting == "points" and "--" not in str(info.value)
+    code = main(["-q", "pdem", "--points", "1", "--out", str(tmp_path / "p.h5")])
+    assert code == 2 and "--points must be an integer >= 2" in capsys.readouterr().err
+
+
+def test_no_module_outside_the_cli_spells_a_flag():
+    """A string literal that starts with ``--`` outside ``orchestrator/cli/`` (plot line styles
+    ``"--"`` aside) would be a flag name the library knows."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "orchestrator"
+    flag = re.compile(r"""["']--[a-z]""")
+    hits = [f"{p.relative_to(root)}:{i}" for p in root.rglob("*.py") if "cli" not in p.parts
+            for i, line in enumerate(p.read_text().splitlines(), 1) if flag.search(line)]
+    assert not hits, hits
