@@ -76,7 +76,7 @@ from ..errors import StudyError
 from ..fmi.locate import fmu_record, locate_fmus
 from ..fmi.vehicle_fmus import vehicle_plan
 from ..io.filelock import check_output_folder, output_lock
-from ..io.results import ResultFileError, ResultWriter
+from ..io.results import ResultFileError, ResultWriter, check_resumable, flatten_study
 from ..report.figures import plot_stochastic
 from .budget import check_budget, estimate, step_setting
 
@@ -342,62 +342,6 @@ def _catalogue(study: Study) -> dict:
             **indices.index_catalogue(study.train.n_cars)}
 
 
-def _flatten(data: Mapping, prefix: str = "") -> dict[str, object]:
-    out: dict[str, object] = {}
-    for key, value in data.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
-
-
-def _check_existing(path: Path, study: Study, meta: Mapping[str, object],
-                    points: np.ndarray) -> None:
-    """Refuse to resume a file written for other settings, naming what differs."""
-    import h5py
-
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise ResultFileError(f"cannot resume {path}: not a readable HDF5 file ({exc}); use "
-                              "`overwrite` or another `out`") from None
-    with f:
-        if "study" not in f.attrs or "channels" not in f or "done" not in f:
-            raise ResultFileError(f"cannot resume {path}: not a trainbridge result file (it "
-                                  "lacks the study, channels or done markers); use `overwrite` "
-                                  "to replace it, or another `out`")
-        problems = []
-        text = f.attrs.get("study")
-        if text is not None and text != study.stored_toml_text:
-            try:
-                old = _flatten(tomllib.loads(str(text)))
-            except tomllib.TOMLDecodeError:
-                old = {}
-            new = _flatten(tomllib.loads(study.stored_toml_text))
-            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-            shown = ", ".join(f"{k} = {old.get(k)!r} in the file, {new.get(k)!r} now"
-                              for k in keys[:6])
-            problems.append(f"the study differs ({shown or 'its text'})")
-        for key, value in meta.items():
-            stored = f.attrs.get(key)
-            if key == "fmus":  # provenance, not a setting: the FMUs may have been rebuilt
-                if stored is not None and str(stored) != str(value):
-                    logger.warning("%s was started with other FMUs (%s); this session runs %s",
-                                   path, stored, value)
-                continue
-            if stored is not None and str(stored) != str(value):
-                problems.append(f"{key} = {stored!r} in the file, {value!r} now")
-        if "points" in f and not problems:
-            stored = f["points"][()]
-            if stored.shape != points.shape or not np.array_equal(stored, points):
-                problems.append("its representative points differ")
-    if problems:
-        raise ResultFileError(f"cannot resume {path}: " + "; ".join(problems)
-                              + " (rerun with `overwrite` to replace it, or choose another `out`)")
-
-
 def _prepare(study: Study, engine: str | None, settings: StochasticSettings):
     engine = engine or study.engine.name
     if irregularity_model(study) is None:
@@ -600,7 +544,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     meta = {**meta, "keep_samples": keep}
     attrs["keep_samples"] = keep
     if path.exists() and not overwrite:
-        _check_existing(path, study, meta, points)
+        check_resumable(path, study.stored_toml_text, meta, points)
     grid = time_grid(study)
     catalogue = _catalogue(study)
     own_pool = pool is None and scheduler is None and int(workers) > 1
@@ -1019,7 +963,7 @@ def comparison_refusal(result_path: str | Path, reference_path: str | Path,
         ma, mb = str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run"))
         ta, tb = str(fa.attrs.get("study", "")), str(fb.attrs.get("study", ""))
     try:
-        da, db = _flatten(tomllib.loads(ta)), _flatten(tomllib.loads(tb))
+        da, db = flatten_study(tomllib.loads(ta)), flatten_study(tomllib.loads(tb))
     except tomllib.TOMLDecodeError:
         return "a file's study attribute is not TOML: compare files written by trainbridge"
     keys = sorted(k for k in set(da) | set(db) if da.get(k) != db.get(k)

@@ -6,6 +6,7 @@ import argparse
 import json
 
 from ..config.study import IRREGULARITY_CASES
+from ..coupling.algorithms import ALGORITHMS
 from ..engines.registry import ENGINES
 from ..errors import StudyError
 from .main import InputError, _Formatter, add_study_arguments, study_from_args
@@ -160,7 +161,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--engine", choices=list(ENGINES), default=None,
                    help="engine (default: the study's, cosim)")
     p.add_argument("--coupling", default=None, metavar="NAME",
-                   help="co-simulation coupling: gauss-seidel, jacobi, iterative (default: the "
+                   help=f"co-simulation coupling: {', '.join(ALGORITHMS)} (default: the "
                         "study's, gauss-seidel)")
     p.add_argument("--speed", type=float, default=None, metavar="KMH",
                    help="train speed [km/h] (default: the study's, 240)")

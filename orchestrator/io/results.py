@@ -26,6 +26,7 @@ import hashlib
 import logging
 import os
 import time as _time
+import tomllib
 from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -38,6 +39,7 @@ from ..errors import StudyError
 logger = logging.getLogger(__name__)
 
 __all__ = ["ResultWriter", "write_run", "read_result", "ResultFileError", "check_result_file",
+           "check_resumable", "flatten_study",
            "missing_statistics"]
 
 
@@ -515,6 +517,71 @@ def check_result_file(path: str | Path, setting: str = "FILE", *,
                     "(a run was stopped during its statistics phase, or never reached it); "
                     "rerun the same pdem/mcs command to finish them")
     return attrs
+
+
+def flatten_study(data: Mapping, prefix: str = "") -> dict[str, object]:
+    """A nested study dict as ``{"train.speed_kmh": 240.0, ...}`` (dotted keys)."""
+    out: dict[str, object] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten_study(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def check_resumable(path: Path, study_toml: str, meta: Mapping[str, object],
+                    points: np.ndarray) -> None:
+    """Refuse to resume a PDEM/MCS file written for other settings, naming what differs: the
+    study (key by key), the run's attributes ``meta`` and the representative points. The
+    writer's own check (:meth:`ResultWriter._check_compatible`: time grid, sample count, kept
+    histories, channels) follows when the file is opened for writing.
+
+    Raises
+    ------
+    ResultFileError
+    """
+    import h5py
+
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise ResultFileError(f"cannot resume {path}: not a readable HDF5 file ({exc}); use "
+                              "`overwrite` or another `out`") from None
+    with f:
+        if "study" not in f.attrs or "channels" not in f or "done" not in f:
+            raise ResultFileError(f"cannot resume {path}: not a trainbridge result file (it "
+                                  "lacks the study, channels or done markers); use `overwrite` "
+                                  "to replace it, or another `out`")
+        problems = []
+        text = f.attrs.get("study")
+        if text is not None and text != study_toml:
+            try:
+                old = flatten_study(tomllib.loads(str(text)))
+            except tomllib.TOMLDecodeError:
+                old = {}
+            new = flatten_study(tomllib.loads(study_toml))
+            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            shown = ", ".join(f"{k} = {old.get(k)!r} in the file, {new.get(k)!r} now"
+                              for k in keys[:6])
+            problems.append(f"the study differs ({shown or 'its text'})")
+        for key, value in meta.items():
+            stored = f.attrs.get(key)
+            if key == "fmus":  # provenance, not a setting: the FMUs may have been rebuilt
+                if stored is not None and str(stored) != str(value):
+                    logger.warning("%s was started with other FMUs (%s); this session runs %s",
+                                   path, stored, value)
+                continue
+            if stored is not None and str(stored) != str(value):
+                problems.append(f"{key} = {stored!r} in the file, {value!r} now")
+        if "points" in f and not problems:
+            stored = f["points"][()]
+            if stored.shape != points.shape or not np.array_equal(stored, points):
+                problems.append("its representative points differ")
+    if problems:
+        raise ResultFileError(f"cannot resume {path}: " + "; ".join(problems)
+                              + " (rerun with `overwrite` to replace it, or choose another `out`)")
 
 
 def check_replaceable(path: Path, overwrite: bool, command: str = "run",
