@@ -41,7 +41,6 @@ from fmus.bridge.kernel import BridgeKernel, BridgeParams
 from fmus.newmark import NewmarkCoefficients
 from fmus.vehicle.kernel import DOF_NAMES, VehicleParams, vehicle_matrices
 
-from ..coupling.interface import WheelRailInterface
 from ..coupling.layout import time_grid, train_layout
 from ..coupling.observers import channel_catalogue
 from ..coupling.variables import MONITOR_NAMES, WHEEL_FORCES
