@@ -141,7 +141,8 @@ def main(argv=None) -> int:
         return 0
 
     from orchestrator.report.figures import plot_stochastic
-    from orchestrator.analysis.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
+    from orchestrator.analysis.compare import compare_results
+    from orchestrator.analysis.stochastic import StochasticSettings, run_mcs, run_pdem
     from orchestrator.config.study import load_study
     from orchestrator.analysis.sweep import run_sweep
 

@@ -250,7 +250,8 @@ def point_convergence(shf, rf, res: Path, pem: Path, m: int, common, settings,
     of the target study)."""
     from orchestrator.coupling.interface import irregularity_model
     from orchestrator.analysis.pem import pem_moments
-    from orchestrator.analysis.stochastic import compare_results, run_mcs, run_pdem
+    from orchestrator.analysis.compare import compare_results
+    from orchestrator.analysis.stochastic import run_mcs, run_pdem
 
     conv: dict = {"mc": {}, "shf-gp": {}, "shf-sobol": {}, "random-function": {}}
     for n in sizes:
@@ -350,7 +351,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
-    from orchestrator.analysis.stochastic import StochasticSettings, compare_results, run_mcs, run_pdem
+    from orchestrator.analysis.compare import compare_results
+    from orchestrator.analysis.stochastic import StochasticSettings, run_mcs, run_pdem
     from orchestrator.config.study import load_study
 
     res, figs = Path(args.results), Path(args.figures)

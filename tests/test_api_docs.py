@@ -35,7 +35,7 @@ def test_api_examples_run(tmp_path, monkeypatch, capsys):
     "orchestrator.config.study:load_study", "orchestrator.engines.registry:make_engine",
     "orchestrator.coupling.interface:irregularity_sample", "orchestrator.cli.runner:run_once",
     "orchestrator.analysis.stochastic:run_pdem", "orchestrator.analysis.stochastic:run_mcs",
-    "orchestrator.analysis.stochastic:compare_results", "orchestrator.coupling.indices:compute_indices",
+    "orchestrator.analysis.compare:compare_results", "orchestrator.coupling.indices:compute_indices",
     "orchestrator.io.results:read_result", "orchestrator.io.export:read_export",
     "orchestrator.io.export:result_info", "orchestrator.io.export:export_csv",
     "orchestrator.io.export:export_mat", "orchestrator.report.figures:plot_stochastic"])

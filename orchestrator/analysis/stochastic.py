@@ -42,9 +42,7 @@ File layout added to ``docs/interfaces.md``'s (all under the same file):
   ``P(W > limit)`` from that density, ``exceedance_samples`` ``(n_limits,)`` =
   ``Σ_q P_q [W_q > limit]``; group attributes ``mean``, ``std``, ``absorbed``.
 
-Limits (:data:`EUROCODE_LIMITS`): bridge-deck vertical acceleration 3.5 m/s² (ballasted track)
-and 5 m/s² (ballastless), EN 1990 A2.4.4.2.1; car-body vertical acceleration 1.0 / 1.3 / 2.0 m/s²
-(very good / good / acceptable comfort), EN 1990 A2.4.4.3.2, Table A2.9.
+The limits whose exceedance is reported are :func:`orchestrator.analysis.limits.channel_limits`.
 """
 
 from __future__ import annotations
@@ -52,7 +50,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fnmatch import fnmatchcase
@@ -76,16 +73,16 @@ from ..errors import StudyError
 from ..fmi.locate import fmu_record, locate_fmus
 from ..fmi.vehicle_fmus import vehicle_plan
 from ..io.filelock import check_output_folder, output_lock
-from ..io.results import ResultFileError, ResultWriter, check_resumable, flatten_study
+from ..io.results import ResultFileError, ResultWriter, check_resumable
 from ..report.figures import plot_stochastic
 from .budget import check_budget, estimate, step_setting
+from .limits import channel_limits
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
     "DEFAULT_CHANNELS",
     "DEFAULT_INDEX_CHANNELS",
-    "EUROCODE_LIMITS",
     "StochasticSettings",
     "StochasticOutcome",
     "TrainBridgeFactory",
@@ -93,10 +90,6 @@ __all__ = [
     "BatchedTrainBridgeModel",
     "run_pdem",
     "run_mcs",
-    "compare_results",
-    "comparison_refusal",
-    "COMPARABLE_KEYS",
-    "channel_limits",
 ]
 
 #: The stochastic channels by default (the paper's Figs. 4–7).
@@ -107,26 +100,6 @@ DEFAULT_CHANNELS: tuple[str, ...] = ("bridge.span1.mid.az", "bridge.span1.mid.z"
 DEFAULT_INDEX_CHANNELS: tuple[str, ...] = (
     "car1.wheelset*.Q_over_P", "car1.wheelset*.unloading", "car1.wheelset*.lateral_force",
     "car1.body.sperling_z", "car1.body.sperling_y", "car1.body.comfort")
-
-#: Channel pattern → ((label, limit), ...) in the channel's unit.
-EUROCODE_LIMITS: dict[str, tuple[tuple[str, float], ...]] = {
-    "bridge.span*.mid.az": (("EN 1990 A2.4.4.2.1 ballasted deck", 3.5),
-                            ("EN 1990 A2.4.4.2.1 ballastless deck", 5.0)),
-    "car*.body.az": (("EN 1990 Table A2.9 comfort very good", 1.0),
-                     ("EN 1990 Table A2.9 comfort good", 1.3),
-                     ("EN 1990 Table A2.9 comfort acceptable", 2.0)),
-}
-
-
-def channel_limits(name: str, study: Study | None = None) -> tuple[tuple[str, float], ...]:
-    """Limits applying to a channel (empty if none): :data:`EUROCODE_LIMITS`, then the
-    indices' (:func:`orchestrator.coupling.indices.index_limits`; the lateral force's needs ``study``)."""
-    for pattern, limits in EUROCODE_LIMITS.items():
-        if fnmatchcase(name, pattern):
-            return limits
-    context = indices.IndexContext.from_study(study) if study is not None else None
-    return indices.index_limits(name, context)
-
 
 @dataclass(frozen=True)
 class StochasticSettings:
@@ -932,102 +905,3 @@ def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int =
 # --------------------------------------------------------------------------------------------
 # comparison
 # --------------------------------------------------------------------------------------------
-
-
-def _relative_deviation(a: np.ndarray, b: np.ndarray) -> float:
-    scale = float(np.max(np.abs(b)))
-    dev = float(np.max(np.abs(a - b)))
-    return dev / scale if scale > 0 else (0.0 if dev == 0 else math.inf)
-
-
-#: Study keys that may differ between a result and its reference: how the random field is
-#: discretised and sampled, which engine ran it, what was recorded. Any other difference means
-#: two different physical studies.
-COMPARABLE_KEYS: tuple[str, ...] = ("engine.*", "output.*", "coupling.*", "track.seed",
-                                    "track.representation", "track.n_components",
-                                    "track.partition", "track.placement", "track.wavenumbers",
-                                    "track.wavenumber_spacing")
-
-
-def comparison_refusal(result_path: str | Path, reference_path: str | Path,
-                       allow_same_method: bool = False) -> str | None:
-    """Why two result files cannot be compared, or ``None``.
-
-    Refused: files of different studies (the first differing settings are named; the keys of
-    :data:`COMPARABLE_KEYS` may differ), and, unless ``allow_same_method``, two files of the
-    same method (a PDEM file is no reference for another PDEM file).
-    """
-    import h5py
-
-    with h5py.File(result_path, "r") as fa, h5py.File(reference_path, "r") as fb:
-        ma, mb = str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run"))
-        ta, tb = str(fa.attrs.get("study", "")), str(fb.attrs.get("study", ""))
-    try:
-        da, db = flatten_study(tomllib.loads(ta)), flatten_study(tomllib.loads(tb))
-    except tomllib.TOMLDecodeError:
-        return "a file's study attribute is not TOML: compare files written by trainbridge"
-    keys = sorted(k for k in set(da) | set(db) if da.get(k) != db.get(k)
-                  and not any(fnmatchcase(k, p) for p in COMPARABLE_KEYS))
-    if keys:
-        shown = ", ".join(f"{k} = {da.get(k)!r} in {result_path}, {db.get(k)!r} in "
-                          f"{reference_path}" for k in keys[:4])
-        return f"the files are of different studies: {shown}"
-    if ma == mb and not allow_same_method:
-        return (f"both files are {ma!r} results: compare a result with a reference of another "
-                "method (pem for exact moments, or mcs)")
-    return None
-
-
-def compare_results(pdem_path: str | Path, mcs_path: str | Path,
-                    allow_same_method: bool = False) -> dict:
-    """Deviations of the mean and std curves of a result from a reference, and their cost ratio.
-
-    For each channel present in both files with ``mean`` and ``std``:
-    ``mean_deviation = max_t |mean_a − mean_b| / max_t |mean_b|`` (``b`` = the second file,
-    the reference: ``pem``, ``mcs`` or ``pdem``) and the same for ``std``. The files must be of
-    one study and, unless ``allow_same_method`` (e.g. one method on two engines), of two
-    methods (:func:`comparison_refusal`).
-
-    Returns
-    -------
-    dict
-        ``{"pdem": str, "mcs": str, "result_method": str, "reference_method": str,
-        "channels": {name: {"mean_deviation": float, "std_deviation": float}},
-        "wall_time_pdem": float, "wall_time_mcs": float, "wall_time_ratio": float}``
-        (``pdem``/``mcs`` name the result and the reference; ratio = reference / result).
-
-    Raises
-    ------
-    ResultFileError
-        The comparison means nothing (the message says why).
-    """
-    import h5py
-
-    reason = comparison_refusal(pdem_path, mcs_path, allow_same_method)
-    if reason is not None:
-        raise ResultFileError(f"cannot compare {pdem_path} with {mcs_path}: {reason}")
-    with h5py.File(pdem_path, "r") as fa, h5py.File(mcs_path, "r") as fb:
-        ta, tb = fa["time"][()], fb["time"][()]
-        if ta.shape != tb.shape or not np.allclose(ta, tb, rtol=0, atol=1e-12):
-            raise ResultFileError(f"{pdem_path} and {mcs_path} have different time grids "
-                                  f"({ta.size} and {tb.size} steps): compare runs of one study")
-        common = [n for n in fa["channels"] if n in fb["channels"]
-                  and "mean" in fa[f"channels/{n}"] and "mean" in fb[f"channels/{n}"]]
-        if not common:
-            raise ResultFileError(f"{pdem_path} and {mcs_path} share no channel with statistics "
-                                  "(run `trainbridge pdem` / `mcs` to completion first)")
-        channels = {}
-        for n in common:
-            channels[n] = {
-                "mean_deviation": _relative_deviation(fa[f"channels/{n}/mean"][()],
-                                                      fb[f"channels/{n}/mean"][()]),
-                "std_deviation": _relative_deviation(fa[f"channels/{n}/std"][()],
-                                                     fb[f"channels/{n}/std"][()]),
-            }
-        wa = float(fa.attrs.get("wall_time", float("nan")))
-        wb = float(fb.attrs.get("wall_time", float("nan")))
-        methods = (str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run")))
-    return {"pdem": str(pdem_path), "mcs": str(mcs_path), "result_method": methods[0],
-            "reference_method": methods[1], "channels": channels,
-            "wall_time_pdem": wa, "wall_time_mcs": wb,
-            "wall_time_ratio": wb / wa if wa > 0 else float("nan")}

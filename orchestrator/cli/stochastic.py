@@ -100,7 +100,7 @@ def _cmd_pem(args) -> int:
 
 def _cmd_compare(args) -> int:
     from ..io.results import ResultFileError
-    from ..analysis.stochastic import compare_results
+    from ..analysis.compare import compare_results
 
     from ..io.results import check_result_file
 
