@@ -17,11 +17,12 @@ import pytest
 
 from fmus.build import build_all
 from fmus.vehicle.params import TRAILER
-from orchestrator import engines
-from orchestrator.cli import main
-from orchestrator.cosim import CosimEngine
-from orchestrator.slaves import FmuArchive, Slave3
-from orchestrator.study import StudyError, load_study
+from orchestrator.fmi.locate import locate_fmus
+from orchestrator.cli.main import main
+from orchestrator.engines.cosim import CosimEngine
+from orchestrator.fmi.slaves import FmuArchive, Slave3
+from orchestrator.config.study import load_study
+from orchestrator.errors import StudyError
 
 from .conftest import DEFAULT_SMOOTH, SHORT
 
@@ -127,9 +128,9 @@ def test_native_vehicle_with_fmi3_is_refused():
 
 def test_fmu_dir_of_the_other_fmi_version_is_exit_2(fmu_dir, fmu3_dir):
     with pytest.raises(StudyError, match="FMI 2.0, but engine.fmi is 3"):
-        engines.locate_fmus(fmu_dir, fmi=3)
+        locate_fmus(fmu_dir, fmi=3)
     with pytest.raises(StudyError, match="FMI 3.0, but engine.fmi is 2"):
-        engines.locate_fmus(fmu3_dir, fmi=2)
+        locate_fmus(fmu3_dir, fmi=2)
 
 
 def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
@@ -146,18 +147,18 @@ def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
         return paths
 
     monkeypatch.setattr("fmus.build.build_all", fake_build)
-    two = engines.locate_fmus(fmi=2)
-    three = engines.locate_fmus(fmi=3)
+    two = locate_fmus(fmi=2)
+    three = locate_fmus(fmi=3)
     assert built == [2, 3]
     assert two[0].parent != three[0].parent and three[0].parent.name.endswith("-fmi3")
-    assert engines.locate_fmus(fmi=3) == three and engines.locate_fmus(fmi=2) == two
+    assert locate_fmus(fmi=3) == three and locate_fmus(fmi=2) == two
     assert built == [2, 3]  # both cached, neither rebuilt
 
 
 def test_fmi3_errors_are_typed_and_name_the_variable(fmu3_dir):
     """A bad parameter and a wrong communication point: FmiError naming the call and the cause
     (pythonfmu3 reports them as fmi3Fatal); the instance can still be freed, and a new one runs."""
-    from orchestrator.slaves import FmiError
+    from orchestrator.fmi.slaves import FmiError
 
     archive = FmuArchive(fmu3_dir / "Vehicle.fmu")
     try:
