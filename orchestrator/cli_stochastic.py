@@ -31,9 +31,10 @@ def _settings(args):
 
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
         if args.channels else StochasticSettings.channels
+    extra = {k: getattr(args, k) for k in ("keep_samples", "extreme", "closure_paths")
+             if getattr(args, k, None) is not None}
     return StochasticSettings(channels=channels, n_grid=args.grid, pdf_every=args.pdf_every,
-                              batch_size=args.batch_size, fmu_dir=args.fmu_dir,
-                              keep_samples=getattr(args, "keep_samples", None))
+                              batch_size=args.batch_size, fmu_dir=args.fmu_dir, **extra)
 
 
 def _report(outcome, method: str) -> int:
@@ -118,6 +119,15 @@ def _cmd_compare(args) -> int:
     for name, row in summary["channels"].items():
         print(f"{name:<{width}}  {row['mean_deviation']:>10.3%}  {row['std_deviation']:>10.3%}")
     ra, rb = summary["result_method"], summary["reference_method"]
+    if summary["maxima"]:
+        qs = next(iter(summary["maxima"].values()))["quantiles"]
+        print(f"maximum over the passage, quantiles {' / '.join(f'{q:.0%}' for q in qs)}: "
+              "result against reference, deviation (tolerance: 2 % or the reference's 95 % "
+              "bootstrap half-width, the larger)")
+        for name, row in summary["maxima"].items():
+            cells = "  ".join(f"{d:+7.2%} ({t:.2%}){'' if ok else ' !'}" for d, t, ok in
+                              zip(row["deviation"], row["tolerance"], row["within"]))
+            print(f"{name:<{width}}  {cells}   [{row['estimators'][0]}]")
     print(f"wall time: {ra} {summary['wall_time_pdem']:.1f} s, {rb} "
           f"{summary['wall_time_mcs']:.1f} s, ratio {rb}/{ra} {summary['wall_time_ratio']:.2f}")
     if args.json:
@@ -236,6 +246,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "theta, the random-function points, for 'random-function')")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of randomised point sets (sobol, gf, mc)")
+    p.add_argument("--extreme", default=None, choices=["auto", "samples", "gaussian"],
+                   help="estimator of the maximum over the passage: the points' own maxima, or "
+                        "the Gaussian closure (Gaussian paths with the points' covariance; "
+                        "exact for a linear model); auto: the closure for the random-function "
+                        "representation (default)")
+    p.add_argument("--closure-paths", type=int, default=None, metavar="N",
+                   help="Gaussian paths of the closure (default 20000)")
     p.set_defaults(func=_cmd_pdem)
 
     p = sub.add_parser(

@@ -54,13 +54,14 @@ import math
 import time
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pdem.extremes import gaussian_closure_maxima, histogram_extreme_value
 from pdem.gpdee import extreme_value, solve
 from pdem.points import mc_points, point_set
 from pdem.study import DriverConfig, DriverReport, SampleFailureError, WorkerPool, \
@@ -161,6 +162,18 @@ class StochasticSettings:
         Store the histories of the first ``keep_samples`` samples only (MCS; default: all for
         PDEM, whose GPDEE needs them; for MCS, :func:`default_keep_samples`). Moments, maxima
         and the MCS histogram always include every sample.
+    extreme : {"auto", "samples", "gaussian"}
+        Estimator of the distribution of the maximum over the passage (PDEM): ``"samples"``, the
+        representative points' own maxima with their probabilities; ``"gaussian"``, the Gaussian
+        closure (:func:`pdem.extremes.gaussian_closure_maxima`: maxima of ``closure_paths``
+        Gaussian paths with the points' mean and covariance, exact when the points reproduce the
+        covariance, the model is linear and the irregularity Gaussian); ``"auto"``: the closure
+        for the random-function representation, whose points reproduce the covariance exactly,
+        else the samples. Derived indices (nonlinear in the irregularity) always use their
+        samples; an MCS always uses its samples.
+    closure_paths : int
+        Gaussian paths of the closure (its own sampling noise is that of an MCS of as many
+        samples).
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
@@ -173,6 +186,8 @@ class StochasticSettings:
     batch_size: int | None = None
     fmu_dir: str | None = None
     keep_samples: int | None = None
+    extreme: str = "auto"
+    closure_paths: int = 20000
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -191,7 +206,17 @@ class StochasticSettings:
                                               or self.keep_samples < 0):
             raise StudyError("--keep-samples", f"must be a non-negative integer, got "
                                                f"{self.keep_samples!r}")
+        if self.extreme not in EXTREME_ESTIMATORS:
+            raise StudyError("--extreme", f"must be one of {', '.join(EXTREME_ESTIMATORS)}, "
+                                          f"got {self.extreme!r}")
+        if (isinstance(self.closure_paths, bool) or int(self.closure_paths) != self.closure_paths
+                or self.closure_paths < 100):
+            raise StudyError("--closure-paths", f"must be an integer >= 100, got "
+                                                f"{self.closure_paths!r}")
 
+
+#: Values of :attr:`StochasticSettings.extreme`.
+EXTREME_ESTIMATORS = ("auto", "samples", "gaussian")
 
 KEEP_ALL_UP_TO = 5000
 """An MCS of at most this many samples keeps every history by default."""
@@ -560,6 +585,7 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
 
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
+    settings = replace(settings, extreme=extreme_estimator(study, method, settings.extreme))
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise StudyError("--workers", f"must be a positive integer, got {workers!r}")
     path = Path(out)
@@ -733,8 +759,15 @@ def _channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         maxima = indices.peak_over_passage(name, values)
     limits = channel_limits(name) if limits is None else limits
     lim = np.array([v for _, v in limits], dtype=float)
-    ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
-                       limiter=settings.limiter)
+    if _closure(name, method, settings):
+        closure = gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
+        stats["extreme/closure_maxima"] = closure
+        attrs.update(estimator="gaussian-closure", closure_paths=int(settings.closure_paths))
+        ev = histogram_extreme_value(closure, n_grid=settings.n_grid, margin=settings.margin)
+    else:
+        attrs["estimator"] = "samples"
+        ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
+                           limiter=settings.limiter)
     stats.update({
         "extreme/maxima": maxima, "extreme/grid": ev.grid, "extreme/pdf": ev.pdf,
         "extreme/cdf": ev.cdf, "extreme/limits": lim,
@@ -744,6 +777,11 @@ def _channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
     })
     attrs.update(mean=ev.mean, std=ev.std, absorbed=ev.absorbed)
     return stats, attrs
+
+
+def _closure(name: str, method: str, settings: StochasticSettings) -> bool:
+    """Whether the channel's maximum is estimated by the Gaussian closure."""
+    return method == "pdem" and settings.extreme == "gaussian" and not indices.is_index(name)
 
 
 def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
@@ -782,6 +820,30 @@ def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
     return out, res
 
 
+def extreme_estimator(study: Study, method: str, extreme: str) -> str:
+    """``"samples"`` or ``"gaussian"``: what :attr:`StochasticSettings.extreme` means here.
+
+    Raises
+    ------
+    StudyError
+        The closure asked for where it is not exact: an MCS (its maxima are its estimate), or a
+        model that does not declare itself linear in the irregularity (:func:`.pem.pem_refusal`).
+    """
+    if extreme == "auto":
+        return "gaussian" if method == "pdem" and \
+            study.track.representation == "random-function" else "samples"
+    if extreme == "gaussian":
+        if method != "pdem":
+            raise StudyError("--extreme", "the Gaussian closure estimates the maximum from "
+                                          "PDEM points; an MCS's own maxima are its estimate")
+        from .pem import pem_refusal
+
+        refusal = pem_refusal(study)
+        if refusal is not None:
+            raise StudyError(refusal[0], f"{refusal[1]} (needed by extreme = 'gaussian')")
+    return extreme
+
+
 def statistics_key(method: str, settings: StochasticSettings) -> str:
     """The settings that statistics depend on, as JSON (root ``statistics_settings``)."""
     import json
@@ -790,7 +852,10 @@ def statistics_key(method: str, settings: StochasticSettings) -> str:
                        "margin": float(settings.margin), "limiter": settings.limiter,
                        "pdf_every": int(settings.pdf_every), "center": bool(settings.center),
                        "densities": None if settings.densities is None
-                       else list(settings.densities)}, sort_keys=True)
+                       else list(settings.densities),
+                       # only when used, so that files written before the closure keep their key
+                       **({"extreme": "gaussian", "closure_paths": int(settings.closure_paths)}
+                          if settings.extreme == "gaussian" else {})}, sort_keys=True)
 
 
 def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
@@ -824,7 +889,9 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
         if "gpdee_seconds" in attrs:
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
                         attrs["gpdee_seconds"], attrs["gpdee_max_substeps"])
-        node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed")},
+        node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed",
+                                                        "estimator", "closure_paths")
+                                  if k in attrs},
                       "extreme/limits": {"labels": ";".join(
                           label for label, _ in limits[name])}}
         if "gpdee_seconds" in attrs:
@@ -834,7 +901,8 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
     def job(name: str) -> tuple:
         wants_density = method == "pdem" and (settings.densities is None or any(
             fnmatchcase(name, pattern) for pattern in settings.densities))
-        values = writer.read(f"channels/{name}/samples") if wants_density else None
+        needs = wants_density or _closure(name, method, settings)
+        values = writer.read(f"channels/{name}/samples") if needs else None
         run = running.statistics(name, times, front)
         return (name, values, times, front, probabilities, method, settings, limits[name],
                 run["moments"], run["maxima"]), run.get("hist", {})
@@ -1043,6 +1111,64 @@ def comparison_refusal(result_path: str | Path, reference_path: str | Path,
     return None
 
 
+#: Quantiles of the maximum over the passage that ``compare`` reports.
+MAXIMA_QUANTILES = (0.5, 0.9, 0.99)
+
+#: ``compare`` accepts a quantile within this fraction of the reference's, or within the
+#: reference's 95 % bootstrap interval where that is wider.
+MAXIMA_TOLERANCE = 0.02
+
+
+def _maxima_estimate(group, probabilities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sample a file's distribution of the maximum rests on, with its weights."""
+    if "extreme/closure_maxima" in group:
+        values = group["extreme/closure_maxima"][()]
+        return values, np.full(values.size, 1.0 / values.size)
+    return group["extreme/maxima"][()], probabilities
+
+
+def maxima_quantiles(result, p_result: np.ndarray, reference,
+                     p_reference: np.ndarray) -> dict:
+    """Quantiles of the maximum over the passage of a result against a reference.
+
+    Parameters
+    ----------
+    result, reference : h5py.Group
+        ``channels/<name>`` of each file. The estimate of each is its Gaussian-closure maxima
+        if it has them, else its samples' maxima with their probabilities.
+    p_result, p_reference : ndarray
+        The files' point probabilities.
+
+    Returns
+    -------
+    dict
+        ``quantiles`` (3,), ``result``, ``reference`` [unit], ``deviation`` (relative),
+        ``reference_ci95`` (low, high) — the percentile bootstrap of an equally weighted
+        reference (an MCS), else ``None`` —, ``tolerance`` (relative: :data:`MAXIMA_TOLERANCE`
+        or the interval's half-width, the larger), ``within`` (bool per quantile), and the two
+        ``estimators``.
+    """
+    from pdem.extremes import bootstrap_quantiles, weighted_quantiles
+
+    q = np.array(MAXIMA_QUANTILES)
+    va, pa = _maxima_estimate(result, p_result)
+    vb, pb = _maxima_estimate(reference, p_reference)
+    qa = weighted_quantiles(va, pa, q)
+    if np.allclose(pb, pb[0], rtol=1e-12, atol=0):
+        qb, lo, hi = bootstrap_quantiles(vb, q)
+        half = (hi - lo) / 2 / np.abs(qb)
+        ci = [lo.tolist(), hi.tolist()]
+    else:
+        qb, half, ci = weighted_quantiles(vb, pb, q), np.zeros(q.size), None
+    dev = qa / qb - 1
+    tol = np.maximum(MAXIMA_TOLERANCE, half)
+    return {"quantiles": q.tolist(), "result": qa.tolist(), "reference": qb.tolist(),
+            "deviation": dev.tolist(), "reference_ci95": ci, "tolerance": tol.tolist(),
+            "within": (np.abs(dev) <= tol).tolist(),
+            "estimators": ["gaussian-closure" if "extreme/closure_maxima" in g else "samples"
+                           for g in (result, reference)]}
+
+
 def compare_results(pdem_path: str | Path, mcs_path: str | Path,
                     allow_same_method: bool = False) -> dict:
     """Deviations of the mean and std curves of a result from a reference, and their cost ratio.
@@ -1053,11 +1179,15 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
     one study and, unless ``allow_same_method`` (e.g. one method on two engines), of two
     methods (:func:`comparison_refusal`).
 
+    Where both files hold the maximum over the passage (PEM files do not), the quantiles
+    :data:`MAXIMA_QUANTILES` of it are compared too (:func:`maxima_quantiles`).
+
     Returns
     -------
     dict
         ``{"pdem": str, "mcs": str, "result_method": str, "reference_method": str,
         "channels": {name: {"mean_deviation": float, "std_deviation": float}},
+        "maxima": {name: :func:`maxima_quantiles`},
         "wall_time_pdem": float, "wall_time_mcs": float, "wall_time_ratio": float}``
         (``pdem``/``mcs`` name the result and the reference; ratio = reference / result).
 
@@ -1089,10 +1219,14 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
                 "std_deviation": _relative_deviation(fa[f"channels/{n}/std"][()],
                                                      fb[f"channels/{n}/std"][()]),
             }
+        maxima = {n: maxima_quantiles(fa[f"channels/{n}"], fa["probabilities"][()],
+                                      fb[f"channels/{n}"], fb["probabilities"][()])
+                  for n in common if "extreme/maxima" in fa[f"channels/{n}"]
+                  and "extreme/maxima" in fb[f"channels/{n}"]}
         wa = float(fa.attrs.get("wall_time", float("nan")))
         wb = float(fb.attrs.get("wall_time", float("nan")))
         methods = (str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run")))
     return {"pdem": str(pdem_path), "mcs": str(mcs_path), "result_method": methods[0],
-            "reference_method": methods[1], "channels": channels,
+            "reference_method": methods[1], "channels": channels, "maxima": maxima,
             "wall_time_pdem": wa, "wall_time_mcs": wb,
             "wall_time_ratio": wb / wa if wa > 0 else float("nan")}
