@@ -120,6 +120,12 @@ def maxima_quantiles(pdem_path: Path, mcs: dict, n_boot: int = 1000) -> dict:
                              for _ in range(n_boot)])
             lo, hi = np.quantile(boot, 0.025, axis=0), np.quantile(boot, 0.975, axis=0)
             q_pts = weighted_quantiles(wp, prob, QUANTILES)
+            closure = fp.get(f"channels/{c}/extreme/closure_maxima")
+            if closure is not None:
+                q_cl = np.quantile(closure[()], QUANTILES)
+                out.setdefault("closure", {})[c] = {
+                    "paths": int(closure.shape[0]), "quantiles": q_cl.tolist(),
+                    "dev": (q_cl / q_mc - 1).tolist()}
             keep = np.concatenate([[True], np.diff(cdf) > 0])
             q_ev = np.interp(QUANTILES, cdf[keep], grid[keep])
             out[c] = {"quantiles": list(QUANTILES), "mcs": q_mc.tolist(),
@@ -333,6 +339,47 @@ def permutation_spread(rf, n_seeds: int = 20, n_mcs: int = 5000, seed: int = 0) 
     return out
 
 
+def dense_theta(rf, n_seeds: int = 6, counts=(301, 1201, 4801, 19201), n_mcs: int = 20000,
+                seed: int = 0) -> dict:
+    """Quantiles of the maximum of the Θ points' own samples as the Θ grid is refined.
+
+    The responses are trigonometric polynomials of degree N_total in Θ, so on a grid of any M the
+    samples follow exactly by superposing the PEM responses (the model is linear): this is the
+    distribution of the maximum the one-variable representation itself has, without any
+    sampling error of its points once M is large. Against a Gaussian MCS of ``n_mcs`` samples by
+    the same superposition. Returns seed → M → channel → relative quantile errors (3,).
+    """
+    from orchestrator.interface import irregularity_model
+    from orchestrator.pem import pem_moments
+    from pdem.points import mc_points
+    from pdem.random_function import PERMUTATION_SEED, RandomFunctionModel
+
+    model = irregularity_model(rf)
+    basis: dict = {}
+    mean, _, _ = pem_moments(rf, TARGET, basis=basis)
+
+    def maxima(mdl, c, x, y, chunk=1000):
+        return np.concatenate([np.abs(mdl.superpose(mean[c], basis[c], x[s:s + chunk],
+                                                    y[s:s + chunk])).max(axis=1)
+                               for s in range(0, x.shape[0], chunk)])
+
+    pts, _ = mc_points(n_mcs, model.n_dim, rng=seed)
+    cf = [model.coefficients(p) for p in pts]
+    x, y = np.stack([k[0] for k in cf]), np.stack([k[1] for k in cf])
+    ref = {c: np.quantile(maxima(model, c, x, y), QUANTILES) for c in TARGET}
+    out: dict = {"n_mcs": n_mcs, "runs": {}}
+    for s in range(n_seeds):
+        m2 = RandomFunctionModel(model.base, model.n_wavenumbers, model.spacing,
+                                 permutation_seed=PERMUTATION_SEED + s)
+        out["runs"][s] = {}
+        for m in counts:
+            xs, ys = m2.theta_coefficients(m)
+            out["runs"][s][m] = {c: (np.quantile(maxima(m2, c, xs, ys), QUANTILES) / ref[c]
+                                     - 1).tolist() for c in TARGET}
+        logger.info("dense Θ, seed %d: %s", s, out["runs"][s][counts[-1]])
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -411,6 +458,7 @@ def main(argv=None) -> int:
 
     if args.seed_spread:
         out["permutation_spread"] = permutation_spread(rf)
+        out["dense_theta"] = dense_theta(rf)
     if not args.skip_convergence:
         out["convergence_vs_pem"] = point_convergence(shf, rf, res, pem, m, common,
                                                       moments_only, args.compute_missing)

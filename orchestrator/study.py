@@ -175,7 +175,7 @@ class TrackConfig:
     modulation_c: float
     transition_length: float
     seed: int
-    representation: str = "shf"
+    representation: str = "random-function"
     wavenumbers: int = 150
     wavenumber_spacing: str = "log-linear"
 

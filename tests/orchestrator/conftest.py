@@ -59,7 +59,8 @@ def default_smooth_runs(fmu_dir):
     return out
 
 
-#: A one-trailer, one-span study of a fraction of a second: the stochastic CLI tests' case.
+#: A one-trailer, one-span study of a fraction of a second: the stochastic CLI tests' case, on
+#: the paper's SHF representation (the tests of the random-function one derive ``RF`` from it).
 TINY = """
 [train]
 cars = ["trailer"]
@@ -70,6 +71,7 @@ n_elements = 10
 [track]
 wavelength_min = 5.0
 n_components = 10
+representation = "shf"
 [run]
 dt = 0.002
 run_in = 0.0

@@ -22,7 +22,7 @@ from orchestrator.stochastic import DEFAULT_CHANNELS
 
 from .test_stochastic import TINY
 
-RF = TINY.replace("n_components = 10\n", 'n_components = 10\nrepresentation = "random-function"\n'
+RF = TINY.replace('representation = "shf"\n', 'representation = "random-function"\n'
                   "wavenumbers = 12\n")
 #: the Monte Carlo reference with 40 SHF components: closer to Gaussian than 10, so less noisy
 MC = TINY.replace("n_components = 10", "n_components = 40")

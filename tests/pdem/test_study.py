@@ -165,7 +165,10 @@ def test_model_built_once_per_worker(tmp_path):
     store, report = collect(BuildLogFactory(str(built)), pts, range(12),
                             DriverConfig(workers=2, progress=False))
     assert report.ok
-    assert len(built.read_text().split()) == 2  # one model per worker process
+    # one model per worker process: no process built twice (a worker that got no sample
+    # because the other took all 12 first, as on a loaded machine, built none)
+    pids = built.read_text().split()
+    assert 1 <= len(pids) <= 2 and len(set(pids)) == len(pids)
 
 
 class BuildLogFactory:
