@@ -150,7 +150,7 @@ def main(argv=None) -> int:
     res.mkdir(parents=True, exist_ok=True)
     figs.mkdir(parents=True, exist_ok=True)
     out: dict = {"command": " ".join(["python", "benchmarks/paper.py", *(argv or sys.argv[1:])])}
-    study = load_study()
+    study = load_study(overrides={"track.representation": "shf"})  # the paper's method
     common = dict(engine="monolithic", workers=args.workers, progress=False)
     moments_only = StochasticSettings(channels=CHANNELS, densities=())
 
@@ -237,7 +237,7 @@ def replot_sweeps(figs: Path, numbers: Path) -> list[Path]:
         for key in ("sweep_vertical_gp40", "sweep_full_gp300"):
             if key in stored and key not in summaries:
                 summaries[key] = stored[key]
-    study = load_study()
+    study = load_study(overrides={"track.representation": "shf"})  # the paper's method
     written: list[Path] = []
     for stem, results in summaries.items():
         written += plot_sweep(results, {}, figs / stem, study)

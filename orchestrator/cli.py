@@ -58,11 +58,17 @@ def add_study_arguments(parser: argparse.ArgumentParser) -> None:
     """``--config`` and the logging switch, shared by every study-driven subcommand."""
     parser.add_argument("--config", metavar="STUDY.toml",
                         help="study file (only the keys it changes); default: the paper's case")
+    parser.add_argument("--representation", choices=["random-function", "shf"], default=None,
+                        help="irregularity representation ([track] representation): "
+                             "random-function (default; exact second moments on its Θ points) "
+                             "or shf (the paper's stochastic harmonic functions, GP points)")
 
 
 def study_from_args(args: argparse.Namespace, overrides: dict | None = None):
     """Load the study of ``--config`` with flag overrides (dotted keys, ``None`` = not given)."""
-    return load_study(getattr(args, "config", None), overrides or {})
+    overrides = dict(overrides or {})
+    overrides.setdefault("track.representation", getattr(args, "representation", None))
+    return load_study(getattr(args, "config", None), overrides)
 
 
 def build_parser() -> argparse.ArgumentParser:

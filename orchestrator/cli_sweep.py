@@ -76,10 +76,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="speeds [km/h], stop included, or a comma list")
     p.add_argument("--cases", default="vertical,cross-level,alignment,all", metavar="LIST",
                    help="comma-separated irregularity cases")
-    p.add_argument("--points", type=int, default=300, metavar="N",
-                   help="representative points per study")
-    p.add_argument("--point-set", default="gp", choices=sorted(POINT_SETS),
-                   help="point set (gp: the paper's)")
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="representative points per study (default: 2 N_total + 1 Θ points for "
+                        "the random-function representation, 300 for shf)")
+    p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
+                   help="point set (default: theta for random-function, gp, the paper's, for "
+                        "shf)")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of randomised point sets")
     p.add_argument("--engine", choices=["cosim", "monolithic"], default="monolithic",

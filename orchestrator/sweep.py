@@ -169,7 +169,8 @@ def _summarise(path: Path, channels: Sequence[str]) -> dict:
 
 
 def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
-              cases: Sequence[str], n_points: int = 300, point_set_name: str = "gp",
+              cases: Sequence[str], n_points: int | None = None,
+              point_set_name: str | None = None,
               seed: int | None = None, engine: str | None = "monolithic", workers: int = 1,
               scheduler=None, json_path: str | Path | None = None,
               figures: str | Path | None = None, settings=None,
@@ -187,7 +188,9 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     cases : sequence of str
         Irregularity cases (``vertical``, ``cross-level``, ``alignment``, ``all``).
     n_points, point_set_name, seed
-        The representative points of every study (:func:`run_pdem`).
+        The representative points of every study (:func:`run_pdem`; default: the
+        representation's own, the 2 N_total + 1 Θ points of the random-function representation
+        or 300 GP points for SHF).
     engine : str, optional
         ``"monolithic"`` by default (the batched fast path: a sweep is thousands of runs; the
         co-simulation agrees with it to 0.2 % of peak, ``tests/orchestrator``); ``None`` takes the
@@ -223,7 +226,10 @@ def run_sweep(study: Study, *, out_dir: str | Path, speeds_kmh: Sequence[float],
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    results = {"speeds_kmh": speeds, "n_points": int(n_points), "point_set": point_set_name,
+    rf = study.track.representation == "random-function"
+    results = {"speeds_kmh": speeds,
+               "n_points": ("2 N_total + 1" if rf else 300) if n_points is None else int(n_points),
+               "point_set": point_set_name or ("theta" if rf else "gp"),
                "engine": engine or study.engine.name, "cases": {},
                "critical_speeds": critical_speeds(study, min(speeds) * 0.95,
                                                    max(speeds) * 1.05)}

@@ -10,7 +10,7 @@ from orchestrator.cli import main
 from orchestrator.study import StudyError, load_study
 from orchestrator.sweep import critical_speeds, parse_speeds, run_sweep
 
-SMALL = {"train.cars": ["tractor"], "run.tail": 0.2}
+SMALL = {"train.cars": ["tractor"], "run.tail": 0.2, "track.representation": "shf"}
 
 
 def test_parse_speeds():
