@@ -11,9 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from pdem.extremes import bootstrap_quantiles, weighted_quantiles
+
 from ..io.results import ResultFileError, flatten_study
 
-__all__ = ["compare_results", "comparison_refusal", "COMPARABLE_KEYS"]
+__all__ = ["compare_results", "comparison_refusal", "maxima_quantiles", "COMPARABLE_KEYS",
+           "MAXIMA_QUANTILES", "MAXIMA_TOLERANCE"]
 
 
 def _relative_deviation(a: np.ndarray, b: np.ndarray) -> float:
@@ -60,6 +63,62 @@ def comparison_refusal(result_path: str | Path, reference_path: str | Path,
     return None
 
 
+#: Quantiles of the maximum over the passage that ``compare`` reports.
+MAXIMA_QUANTILES = (0.5, 0.9, 0.99)
+
+#: ``compare`` accepts a quantile within this fraction of the reference's, or within the
+#: reference's 95 % bootstrap interval where that is wider.
+MAXIMA_TOLERANCE = 0.02
+
+
+def _maxima_estimate(group, probabilities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sample a file's distribution of the maximum rests on, with its weights."""
+    if "extreme/closure_maxima" in group:
+        values = group["extreme/closure_maxima"][()]
+        return values, np.full(values.size, 1.0 / values.size)
+    return group["extreme/maxima"][()], probabilities
+
+
+def maxima_quantiles(result, p_result: np.ndarray, reference,
+                     p_reference: np.ndarray) -> dict:
+    """Quantiles of the maximum over the passage of a result against a reference.
+
+    Parameters
+    ----------
+    result, reference : h5py.Group
+        ``channels/<name>`` of each file. The estimate of each is its Gaussian-closure maxima
+        if it has them, else its samples' maxima with their probabilities.
+    p_result, p_reference : ndarray
+        The files' point probabilities.
+
+    Returns
+    -------
+    dict
+        ``quantiles`` (3,), ``result``, ``reference`` [unit], ``deviation`` (relative),
+        ``reference_ci95`` (low, high) — the percentile bootstrap of an equally weighted
+        reference (an MCS), else ``None`` —, ``tolerance`` (relative: :data:`MAXIMA_TOLERANCE`
+        or the interval's half-width, the larger), ``within`` (bool per quantile), and the two
+        ``estimators``.
+    """
+    q = np.array(MAXIMA_QUANTILES)
+    va, pa = _maxima_estimate(result, p_result)
+    vb, pb = _maxima_estimate(reference, p_reference)
+    qa = weighted_quantiles(va, pa, q)
+    if np.allclose(pb, pb[0], rtol=1e-12, atol=0):
+        qb, lo, hi = bootstrap_quantiles(vb, q)
+        half = (hi - lo) / 2 / np.abs(qb)
+        ci = [lo.tolist(), hi.tolist()]
+    else:
+        qb, half, ci = weighted_quantiles(vb, pb, q), np.zeros(q.size), None
+    dev = qa / qb - 1
+    tol = np.maximum(MAXIMA_TOLERANCE, half)
+    return {"quantiles": q.tolist(), "result": qa.tolist(), "reference": qb.tolist(),
+            "deviation": dev.tolist(), "reference_ci95": ci, "tolerance": tol.tolist(),
+            "within": (np.abs(dev) <= tol).tolist(),
+            "estimators": ["gaussian-closure" if "extreme/closure_maxima" in g else "samples"
+                           for g in (result, reference)]}
+
+
 def compare_results(pdem_path: str | Path, mcs_path: str | Path,
                     allow_same_method: bool = False) -> dict:
     """Deviations of the mean and std curves of a result from a reference, and their cost ratio.
@@ -70,11 +129,15 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
     one study and, unless ``allow_same_method`` (e.g. one method on two engines), of two
     methods (:func:`comparison_refusal`).
 
+    Where both files hold the maximum over the passage (PEM files do not), the quantiles
+    :data:`MAXIMA_QUANTILES` of it are compared too (:func:`maxima_quantiles`).
+
     Returns
     -------
     dict
         ``{"pdem": str, "mcs": str, "result_method": str, "reference_method": str,
         "channels": {name: {"mean_deviation": float, "std_deviation": float}},
+        "maxima": {name: :func:`maxima_quantiles`},
         "wall_time_pdem": float, "wall_time_mcs": float, "wall_time_ratio": float}``
         (``pdem``/``mcs`` name the result and the reference; ratio = reference / result).
 
@@ -106,10 +169,14 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
                 "std_deviation": _relative_deviation(fa[f"channels/{n}/std"][()],
                                                      fb[f"channels/{n}/std"][()]),
             }
+        maxima = {n: maxima_quantiles(fa[f"channels/{n}"], fa["probabilities"][()],
+                                      fb[f"channels/{n}"], fb["probabilities"][()])
+                  for n in common if "extreme/maxima" in fa[f"channels/{n}"]
+                  and "extreme/maxima" in fb[f"channels/{n}"]}
         wa = float(fa.attrs.get("wall_time", float("nan")))
         wb = float(fb.attrs.get("wall_time", float("nan")))
         methods = (str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run")))
     return {"pdem": str(pdem_path), "mcs": str(mcs_path), "result_method": methods[0],
-            "reference_method": methods[1], "channels": channels,
+            "reference_method": methods[1], "channels": channels, "maxima": maxima,
             "wall_time_pdem": wa, "wall_time_mcs": wb,
             "wall_time_ratio": wb / wa if wa > 0 else float("nan")}

@@ -51,13 +51,14 @@ import logging
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pdem.extremes import gaussian_closure_maxima, histogram_extreme_value
 from pdem.gpdee import extreme_value, solve
 from pdem.points import mc_points, point_set
 from pdem.study import DriverConfig, DriverReport, SampleFailureError, WorkerPool, \
@@ -140,6 +141,18 @@ class StochasticSettings:
         Store the histories of the first ``keep_samples`` samples only (MCS; default: all for
         PDEM, whose GPDEE needs them; for MCS, :func:`default_keep_samples`). Moments, maxima
         and the MCS histogram always include every sample.
+    extreme : {"auto", "samples", "gaussian"}
+        Estimator of the distribution of the maximum over the passage (PDEM): ``"samples"``, the
+        representative points' own maxima with their probabilities; ``"gaussian"``, the Gaussian
+        closure (:func:`pdem.extremes.gaussian_closure_maxima`: maxima of ``closure_paths``
+        Gaussian paths with the points' mean and covariance, exact when the points reproduce the
+        covariance, the model is linear and the irregularity Gaussian); ``"auto"``: the closure
+        for the random-function representation, whose points reproduce the covariance exactly,
+        else the samples. Derived indices (nonlinear in the irregularity) always use their
+        samples; an MCS always uses its samples.
+    closure_paths : int
+        Gaussian paths of the closure (its own sampling noise is that of an MCS of as many
+        samples).
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
@@ -152,6 +165,8 @@ class StochasticSettings:
     batch_size: int | None = None
     fmu_dir: str | None = None
     keep_samples: int | None = None
+    extreme: str = "auto"
+    closure_paths: int = 20000
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -170,7 +185,17 @@ class StochasticSettings:
                                               or self.keep_samples < 0):
             raise StudyError("keep_samples", f"must be a non-negative integer, got "
                                                f"{self.keep_samples!r}")
+        if self.extreme not in EXTREME_ESTIMATORS:
+            raise StudyError("extreme", f"must be one of {', '.join(EXTREME_ESTIMATORS)}, "
+                                          f"got {self.extreme!r}")
+        if (isinstance(self.closure_paths, bool) or int(self.closure_paths) != self.closure_paths
+                or self.closure_paths < 100):
+            raise StudyError("closure_paths", f"must be an integer >= 100, got "
+                                                f"{self.closure_paths!r}")
 
+
+#: Values of :attr:`StochasticSettings.extreme`.
+EXTREME_ESTIMATORS = ("auto", "samples", "gaussian")
 
 KEEP_ALL_UP_TO = 5000
 """An MCS of at most this many samples keeps every history by default."""
@@ -471,6 +496,7 @@ def _run(study: Study, method: str, points: np.ndarray, probabilities: np.ndarra
     """Check everything that can be checked, then run under the output's lock."""
     settings = settings or StochasticSettings()
     study, engine, names = _prepare(study, engine, settings)
+    settings = replace(settings, extreme=extreme_estimator(study, method, settings.extreme))
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise StudyError("workers", f"must be a positive integer, got {workers!r}")
     path = Path(out)
@@ -641,8 +667,15 @@ def _channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         maxima = indices.peak_over_passage(name, values)
     limits = channel_limits(name) if limits is None else limits
     lim = np.array([v for _, v in limits], dtype=float)
-    ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
-                       limiter=settings.limiter)
+    if _closure(name, method, settings):
+        closure = gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
+        stats["extreme/closure_maxima"] = closure
+        attrs.update(estimator="gaussian-closure", closure_paths=int(settings.closure_paths))
+        ev = histogram_extreme_value(closure, n_grid=settings.n_grid, margin=settings.margin)
+    else:
+        attrs["estimator"] = "samples"
+        ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
+                           limiter=settings.limiter)
     stats.update({
         "extreme/maxima": maxima, "extreme/grid": ev.grid, "extreme/pdf": ev.pdf,
         "extreme/cdf": ev.cdf, "extreme/limits": lim,
@@ -652,6 +685,11 @@ def _channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
     })
     attrs.update(mean=ev.mean, std=ev.std, absorbed=ev.absorbed)
     return stats, attrs
+
+
+def _closure(name: str, method: str, settings: StochasticSettings) -> bool:
+    """Whether the channel's maximum is estimated by the Gaussian closure."""
+    return method == "pdem" and settings.extreme == "gaussian" and not indices.is_index(name)
 
 
 def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
@@ -690,6 +728,30 @@ def _shift_density(grid: np.ndarray, pdf: np.ndarray, offset: np.ndarray,
     return out, res
 
 
+def extreme_estimator(study: Study, method: str, extreme: str) -> str:
+    """``"samples"`` or ``"gaussian"``: what :attr:`StochasticSettings.extreme` means here.
+
+    Raises
+    ------
+    StudyError
+        The closure asked for where it is not exact: an MCS (its maxima are its estimate), or a
+        model whose equations are not declared linear in the irregularity (the monolithic
+        engine's :attr:`~orchestrator.engines.base.Engine.linear_in_irregularity`, the
+        declaration PEM relies on too).
+    """
+    if extreme == "auto":
+        return "gaussian" if method == "pdem" and \
+            study.track.representation == "random-function" else "samples"
+    if extreme == "gaussian":
+        if method != "pdem":
+            raise StudyError("extreme", "the Gaussian closure estimates the maximum from "
+                                        "PDEM points; an MCS's own maxima are its estimate")
+        if not engine_class("monolithic").linear_in_irregularity:
+            raise StudyError("extreme", "'gaussian' needs a model linear in the irregularity, "
+                                        "and the monolithic engine does not declare it")
+    return extreme
+
+
 def statistics_key(method: str, settings: StochasticSettings) -> str:
     """The settings that statistics depend on, as JSON (root ``statistics_settings``)."""
     import json
@@ -698,7 +760,10 @@ def statistics_key(method: str, settings: StochasticSettings) -> str:
                        "margin": float(settings.margin), "limiter": settings.limiter,
                        "pdf_every": int(settings.pdf_every), "center": bool(settings.center),
                        "densities": None if settings.densities is None
-                       else list(settings.densities)}, sort_keys=True)
+                       else list(settings.densities),
+                       # only when used, so that files written before the closure keep their key
+                       **({"extreme": "gaussian", "closure_paths": int(settings.closure_paths)}
+                          if settings.extreme == "gaussian" else {})}, sort_keys=True)
 
 
 def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
@@ -732,7 +797,9 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
         if "gpdee_seconds" in attrs:
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
                         attrs["gpdee_seconds"], attrs["gpdee_max_substeps"])
-        node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed")},
+        node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed",
+                                                        "estimator", "closure_paths")
+                                  if k in attrs},
                       "extreme/limits": {"labels": ";".join(
                           label for label, _ in limits[name])}}
         if "gpdee_seconds" in attrs:
@@ -742,7 +809,8 @@ def _write_statistics(writer: ResultWriter, method: str, names: Sequence[str],
     def job(name: str) -> tuple:
         wants_density = method == "pdem" and (settings.densities is None or any(
             fnmatchcase(name, pattern) for pattern in settings.densities))
-        values = writer.read(f"channels/{name}/samples") if wants_density else None
+        needs = wants_density or _closure(name, method, settings)
+        values = writer.read(f"channels/{name}/samples") if needs else None
         run = running.statistics(name, times, front)
         return (name, values, times, front, probabilities, method, settings, limits[name],
                 run["moments"], run["maxima"]), run.get("hist", {})

@@ -11,7 +11,7 @@ from orchestrator.config.study import load_study
 from orchestrator.errors import StudyError
 from orchestrator.analysis.sweep import critical_speeds, parse_speeds, run_sweep
 
-SMALL = {"train.cars": ["tractor"], "run.tail": 0.2}
+SMALL = {"train.cars": ["tractor"], "run.tail": 0.2, "track.representation": "shf"}
 
 
 def test_parse_speeds():
