@@ -302,16 +302,19 @@ class MonolithicEngine(Engine):
             irr = at(k)
             r, vr1, v2r2 = irr[0], irr[1], irr[2]
             R = self._rows(positions[k])
-            rhs_v = (c.history_load(self.M_v, self.C_v, x, xd, xa) - self.K_vw @ r
-                     - self.C_vw @ vr1)
             if R is None:
+                rhs_v = (c.history_load(self.M_v, self.C_v, x, xd, xa) - self.K_vw @ r
+                         - self.C_vw @ vr1)
                 q_new = np.linalg.solve(self.K_hat_b,
                                         c.history_load(self.M_b, self.C_b, q, qd, qa))
                 x_new = self.A_inv @ rhs_v
             else:
-                # the two history vectors are needed apart (the contact rows act on each), so
-                # the bridge's history load is summed here rather than by history_load
+                # the history vectors are needed apart here (the contact rows act on each, and
+                # the wheel loads on the vehicle's), so they are summed here, once, in the
+                # order history_load sums them
                 hc_v = c.a1 * x + c.a4 * xd + c.a5 * xa
+                rhs_v = (self.M_v @ (c.a0 * x + c.a2 * xd + c.a3 * xa) + self.C_v @ hc_v
+                         - self.K_vw @ r - self.C_vw @ vr1)
                 hm_b = c.a0 * q + c.a2 * qd + c.a3 * qa
                 hc_b = c.a1 * q + c.a4 * qd + c.a5 * qa
                 R2 = R.reshape(-1, nb)
