@@ -154,7 +154,13 @@ class WheelRailInterface:
         n_c = layout.n_contacts
         m = np.broadcast_to(np.asarray(wheelset_mass, dtype=float), (n_c,))
         j = np.broadcast_to(np.asarray(wheelset_inertia, dtype=float), (n_c,))
-        r, r1, r2 = irregularity.evaluate(self.positions)
+        if hasattr(irregularity, "evaluate_moving"):
+            # the wheelsets move uniformly, x = x0 + n v h: one complex product per field instead
+            # of a cosine per (step, contact, component), as in the monolithic engine
+            r, r1, r2 = irregularity.evaluate_moving(grid.x_start - layout.contact_offsets,
+                                                     grid.speed * grid.h, grid.n_points)
+        else:
+            r, r1, r2 = irregularity.evaluate(self.positions)
         expected = (3, *self.positions.shape)
         for name, arr in (("r", r), ("dr_dx", r1), ("d2r_dx2", r2)):
             if np.shape(arr) != expected:
