@@ -40,6 +40,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import h5py  # noqa: E402
 import numpy as np  # noqa: E402
 
+from pdem.extremes import weighted_quantiles  # noqa: E402
+
 logger = logging.getLogger("pem_study")
 
 CHANNELS = ("bridge.span1.mid.az", "bridge.span1.mid.z", "car1.body.az", "car1.body.z")
@@ -96,12 +98,12 @@ def pem_convergence(study, res: Path) -> dict:
     return out
 
 
-def weighted_quantiles(values: np.ndarray, probabilities: np.ndarray, q) -> np.ndarray:
-    """Quantiles of a discrete distribution (right-continuous CDF inverse, mid-step)."""
-    order = np.argsort(values)
-    v, p = values[order], probabilities[order]
-    cdf = np.cumsum(p) - 0.5 * p
-    return np.interp(q, cdf, v)
+def _superposed_maxima(model, mean, basis, x, y, chunk: int = 1000) -> np.ndarray:
+    """``max_t |y|`` of the samples with coefficients ``x, y`` superposed on the PEM responses
+    (the model is linear), formed ``chunk`` samples at a time."""
+    return np.concatenate([np.abs(model.superpose(mean, basis, x[s:s + chunk],
+                                                  y[s:s + chunk])).max(axis=1)
+                           for s in range(0, x.shape[0], chunk)])
 
 
 def maxima_quantiles(pdem_path: Path, mcs: dict, n_boot: int = 1000) -> dict:
@@ -322,8 +324,7 @@ def permutation_spread(rf, n_seeds: int = 20, n_mcs: int = 5000, seed: int = 0) 
     x, y = np.stack([k[0] for k in cf]), np.stack([k[1] for k in cf])
 
     def quantiles(mdl, c, xs, ys):
-        return np.quantile(np.abs(mdl.superpose(mean[c], basis[c], xs, ys)).max(axis=1),
-                           QUANTILES)
+        return np.quantile(_superposed_maxima(mdl, mean[c], basis[c], xs, ys), QUANTILES)
 
     ref = {c: quantiles(model, c, x, y) for c in CHANNELS}
     out: dict = {"seeds": {}, "mc301": {}}
@@ -359,15 +360,11 @@ def dense_theta(rf, n_seeds: int = 6, counts=(301, 1201, 4801, 19201), n_mcs: in
     basis: dict = {}
     mean, _, _ = pem_moments(rf, TARGET, basis=basis)
 
-    def maxima(mdl, c, x, y, chunk=1000):
-        return np.concatenate([np.abs(mdl.superpose(mean[c], basis[c], x[s:s + chunk],
-                                                    y[s:s + chunk])).max(axis=1)
-                               for s in range(0, x.shape[0], chunk)])
-
     pts, _ = mc_points(n_mcs, model.n_dim, rng=seed)
     cf = [model.coefficients(p) for p in pts]
     x, y = np.stack([k[0] for k in cf]), np.stack([k[1] for k in cf])
-    ref = {c: np.quantile(maxima(model, c, x, y), QUANTILES) for c in TARGET}
+    ref = {c: np.quantile(_superposed_maxima(model, mean[c], basis[c], x, y), QUANTILES)
+           for c in TARGET}
     out: dict = {"n_mcs": n_mcs, "runs": {}}
     for s in range(n_seeds):
         m2 = RandomFunctionModel(model.base, model.n_wavenumbers, model.spacing,
@@ -375,8 +372,9 @@ def dense_theta(rf, n_seeds: int = 6, counts=(301, 1201, 4801, 19201), n_mcs: in
         out["runs"][s] = {}
         for m in counts:
             xs, ys = m2.theta_coefficients(m)
-            out["runs"][s][m] = {c: (np.quantile(maxima(m2, c, xs, ys), QUANTILES) / ref[c]
-                                     - 1).tolist() for c in TARGET}
+            q = {c: np.quantile(_superposed_maxima(m2, mean[c], basis[c], xs, ys), QUANTILES)
+                 for c in TARGET}
+            out["runs"][s][m] = {c: (q[c] / ref[c] - 1).tolist() for c in TARGET}
         logger.info("dense Θ, seed %d: %s", s, out["runs"][s][counts[-1]])
     return out
 

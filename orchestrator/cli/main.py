@@ -18,7 +18,7 @@ import re
 import sys
 from collections.abc import Mapping, Sequence
 
-from ..config.study import load_study
+from ..config.study import REPRESENTATIONS, load_study
 
 from ..errors import StudyError
 
@@ -61,7 +61,7 @@ def add_study_arguments(parser: argparse.ArgumentParser) -> None:
     """``--config`` and the logging switch, shared by every study-driven subcommand."""
     parser.add_argument("--config", metavar="STUDY.toml",
                         help="study file (only the keys it changes); default: the paper's case")
-    parser.add_argument("--representation", choices=["random-function", "shf"], default=None,
+    parser.add_argument("--representation", choices=list(REPRESENTATIONS), default=None,
                         help="irregularity representation ([track] representation): "
                              "random-function (default; exact second moments on its Θ points) "
                              "or shf (the paper's stochastic harmonic functions, GP points)")

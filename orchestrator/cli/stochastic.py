@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 
+from ..analysis.stochastic import EXTREME_ESTIMATORS
 from ..config.study import IRREGULARITY_CASES
 from ..engines.registry import ENGINES
 from .main import InputError, _Formatter, add_study_arguments, study_from_args
@@ -247,7 +248,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "theta, the random-function points, for 'random-function')")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of randomised point sets (sobol, gf, mc)")
-    p.add_argument("--extreme", default=None, choices=["auto", "samples", "gaussian"],
+    p.add_argument("--extreme", default=None, choices=list(EXTREME_ESTIMATORS),
                    help="estimator of the maximum over the passage: the points' own maxima, or "
                         "the Gaussian closure (Gaussian paths with the points' covariance; "
                         "exact for a linear model); auto: the closure for the random-function "
