@@ -50,6 +50,7 @@ __all__ = [
     "extreme_value",
     "weighted_kde",
     "uniform_grid",
+    "shift_density",
 ]
 
 
@@ -449,6 +450,45 @@ def extreme_value(
     if limit is not None:
         out = ExtremeValueResult(**{**out.__dict__, "exceedance_probability": out.exceedance(limit)})
     return out
+
+
+def shift_density(grid: NDArray, pdf: NDArray, offset: NDArray,
+                  n_grid: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``p(x − offset_k)`` on one fixed grid covering every shifted support, mass-conserving.
+
+    The density of ``X(t) = Y(t) + m(t)`` from that of ``Y`` (``m`` deterministic): a GPDEE
+    solved for a centred response is shifted back by its mean.
+
+    Parameters
+    ----------
+    grid : ndarray, shape (n_src,)
+        Uniform grid of the centred density (cells centred on the nodes).
+    pdf : ndarray, shape (n_times, n_src)
+    offset : ndarray, shape (n_times,)
+    n_grid : int
+        Nodes of the output grid.
+
+    Returns
+    -------
+    out_grid : ndarray, shape (n_grid,)
+    out_pdf : ndarray, shape (n_times, n_grid)
+        Cell averages of the shifted density: the cumulative mass at the source cell edges is
+        interpolated linearly at the target cell edges, so every target row holds exactly the
+        source row's mass (the target covers the source support).
+    """
+    ds = float(grid[1] - grid[0])
+    lo = float(offset.min()) + grid[0] - ds
+    hi = float(offset.max()) + grid[-1] + ds
+    out = np.linspace(lo, hi, int(n_grid))
+    dx = float(out[1] - out[0])
+    out_edges = np.concatenate([out - 0.5 * dx, [out[-1] + 0.5 * dx]])
+    src_edges = np.concatenate([grid - 0.5 * ds, [grid[-1] + 0.5 * ds]])
+    res = np.empty((pdf.shape[0], out.size))
+    for k in range(pdf.shape[0]):
+        cum = np.concatenate([[0.0], np.cumsum(pdf[k]) * ds])
+        c = np.interp(out_edges - offset[k], src_edges, cum)
+        res[k] = np.diff(c) / dx
+    return out, res
 
 
 def weighted_kde(

@@ -40,7 +40,7 @@ from ..engines.monolithic import MonolithicEngine
 from ..errors import StudyError
 from ..io.filelock import output_lock, temporary_path
 from ..io.results import ResultWriter, check_replaceable
-from .stochastic import DEFAULT_CHANNELS, _resolve_channels
+from .plan import DEFAULT_CHANNELS, resolve_channels
 
 logger = logging.getLogger(__name__)
 
@@ -157,7 +157,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     n_wavenumbers : int, optional
         N per field; default ``[track] wavenumbers``.
     channels : sequence of str, optional
-        Names or patterns; default :data:`orchestrator.analysis.stochastic.DEFAULT_CHANNELS`.
+        Names or patterns; default :data:`orchestrator.analysis.plan.DEFAULT_CHANNELS`.
     progress : bool
         Log the progress.
     overwrite : bool
@@ -173,7 +173,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     refusal = pem_refusal(study)
     if refusal is not None:
         raise StudyError(*refusal)
-    names = _resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
+    names = resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
     study = study.with_overrides({"output.channels": names, "engine.name": MonolithicEngine.name})
     t0 = time.perf_counter()
 

@@ -399,6 +399,11 @@ class CosimEngine(Engine):
     name = "cosim"
     #: It executes FMUs: a result file records which (:func:`orchestrator.fmi.locate.fmu_record`).
     runs_fmus = True
+    #: The FMUs carry the monolithic engine's equations (linear suspensions and contact, wheels
+    #: never leave the rail), and the fixed-step couplings (Gauss–Seidel, Jacobi) are linear
+    #: maps of the exchanged variables; the iterative coupling is linear up to its tolerance
+    #: (docs/assumptions.md A130). What the Gaussian closure of the maxima asks.
+    linear_in_irregularity = True
     #: Wall time of one step of the one-car system on one core [s] (``benchmarks/bench.py``,
     #: idle 2-core machine); a step of ``n`` cars costs about ``(1 + n) / 9`` of the 8-car one.
     STEP_S = 300e-6

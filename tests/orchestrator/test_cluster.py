@@ -23,7 +23,7 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.analysis import stochastic
+from orchestrator.analysis import running, stochastic
 from orchestrator.cli.main import main
 
 from .test_stochastic import TINY
@@ -130,7 +130,7 @@ def test_worker_killed_mid_study_loses_nothing(cluster, study_file, fmu_dir, tmp
     local, remote = tmp_path / "local.h5", tmp_path / "remote.h5"
     assert main(args(study_file, fmu_dir, local, n, "--workers", "1")) == 0
     victim = cluster.workers[0]
-    original = stochastic._RunningStatistics.__call__
+    original = running.RunningStatistics.__call__
     seen: list[int] = []
     lost: list[int] = []
     observer = distributed.Client(cluster.address, timeout=60)
@@ -145,7 +145,7 @@ def test_worker_killed_mid_study_loses_nothing(cluster, study_file, fmu_dir, tmp
             victim.wait(timeout=20)
         return original(self, index, outputs)
 
-    monkeypatch.setattr(stochastic._RunningStatistics, "__call__", kill_on_third)
+    monkeypatch.setattr(running.RunningStatistics, "__call__", kill_on_third)
     t0 = time.perf_counter()
     try:
         assert main(args(study_file, fmu_dir, remote, n, "--scheduler", cluster.address)) == 0

@@ -222,7 +222,8 @@ def test_pdem_writes_indices_with_exceedance(tmp_path):
 def test_cosim_model_computes_the_indices_like_the_monolithic_one(fmu_dir, tmp_path):
     """The stochastic model computes the indices from either engine's histories; the engines
     agree to 0.2 % of peak (README, ``tests/orchestrator/test_cosim.py``), and so must they."""
-    from orchestrator.analysis.stochastic import StochasticSettings, TrainBridgeFactory, _prepare
+    from orchestrator.analysis.plan import StochasticSettings, plan_pdem
+    from orchestrator.analysis.model import TrainBridgeFactory
     from orchestrator.config.study import load_study
 
     cfg = tmp_path / "tiny.toml"
@@ -232,10 +233,11 @@ def test_cosim_model_computes_the_indices_like_the_monolithic_one(fmu_dir, tmp_p
              "car1.wheelset2.lateral_force", "car1.body.sperling_y", "car1.body.comfort")
     out = {}
     for engine in ("monolithic", "cosim"):
-        st, eng, resolved = _prepare(study, engine, StochasticSettings(channels=names))
-        model = TrainBridgeFactory(st, eng, tuple(resolved), str(fmu_dir))()
+        plan = plan_pdem(study, out=tmp_path / "unused.h5", n_points=2, engine=engine,
+                         settings=StochasticSettings(channels=names, fmu_dir=str(fmu_dir)))
+        model = TrainBridgeFactory.from_plan(plan)()
         try:
-            out[engine] = model(np.random.default_rng(2).random(model.irregularity.n_dim))
+            out[engine] = model(np.random.default_rng(2).random(model.irregularity_model.n_dim))
         finally:
             model.close()
     for name in names:

@@ -32,7 +32,7 @@ from orchestrator.fmi.locate import locate_fmus
 
 from orchestrator.io import results
 
-from orchestrator.analysis import stochastic
+from orchestrator.analysis import running, stochastic
 from orchestrator.cli.main import main
 
 from .conftest import TINY
@@ -97,7 +97,7 @@ def tripwires(monkeypatch):
     def trip(*args, **kwargs):
         raise AssertionError("a computation started before the input was refused")
 
-    monkeypatch.setattr(stochastic, "run_samples", trip)
+    monkeypatch.setattr(running, "run_samples", trip)
     from orchestrator.cli import runner
 
     monkeypatch.setattr(runner, "make_engine", trip)
@@ -352,8 +352,8 @@ def test_a_second_writer_is_refused_and_the_first_file_survives(pdem_file, study
 
 
 PHASES = {"create": (results.ResultWriter, "__init__"),
-          "samples": (stochastic, "run_samples"),
-          "statistics": (stochastic, "_write_statistics")}
+          "samples": (running, "run_samples"),
+          "statistics": (running, "write_statistics")}
 
 HDF5_OPS = [(h5py.Dataset, "__setitem__"), (h5py.Group, "create_dataset"),
             (h5py.Group, "create_group"), (h5py.Group, "__delitem__"), (h5py.Group, "move"),

@@ -19,7 +19,7 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.analysis import stochastic
+from orchestrator.analysis import statistics, stochastic
 from orchestrator.cli.main import main
 from orchestrator.io.results import channel_digest
 
@@ -125,8 +125,8 @@ def test_centring_keeps_the_deflection_std(pdem_file):
     errors = {}
     for center in (True, False):
         settings = stochastic.StochasticSettings(center=center)
-        stats, _ = stochastic._channel_statistics(name, x, t, front, prob, "pdem", settings,
-                                                  moments=moments)
+        stats, _ = statistics.channel_statistics(name, x, t, front, prob, settings,
+                                                 density=True, closure=False, moments=moments)
         errors[center] = np.max(np.abs(stats["pdf_std"] - stats["std"])) / stats["std"].max()
         if center:
             np.testing.assert_array_equal(stats["pdf_std"], stored)

@@ -1,0 +1,193 @@
+"""The statistics of a PDEM or MCS study's channels, written to its result file.
+
+Per channel (:func:`channel_statistics`): the moments and maxima from the running (float64)
+statistics of :class:`~orchestrator.analysis.running.RunningStatistics`; for PDEM the GPDEE
+density of the channels the plan names (rates by ``numpy.gradient``, solved for the response
+centred on its mean and shifted back, :func:`pdem.gpdee.shift_density`); the extreme value
+over the passage with the Eurocode limits' exceedance probabilities (the points' own maxima
+or, when the plan says so, the Gaussian closure). :func:`write_statistics` swaps each channel's
+statistics into the file at once and marks it final.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from functools import partial
+
+import numpy as np
+
+from pdem.extremes import gaussian_closure_maxima, histogram_extreme_value
+from pdem.gpdee import extreme_value, shift_density, solve
+from pdem.study import weighted_moments
+
+from ..coupling import indices
+from ..io.results import ResultWriter
+from .limits import channel_limits
+from .plan import StochasticPlan, StochasticSettings
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["pdf_steps", "channel_statistics", "write_statistics"]
+
+
+def pdf_steps(n_steps: int, pdf_every: int) -> np.ndarray:
+    """Indices of the stored density instants: every ``pdf_every``-th step and the last."""
+    keep = np.arange(0, n_steps, pdf_every)
+    if keep[-1] != n_steps - 1:
+        keep = np.append(keep, n_steps - 1)
+    return keep
+
+
+def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
+                       front: np.ndarray, probabilities: np.ndarray,
+                       settings: StochasticSettings, *, density: bool, closure: bool,
+                       limits: Sequence[tuple[str, float]] | None = None,
+                       moments: tuple | None = None,
+                       maxima: np.ndarray | None = None) -> tuple[dict, dict]:
+    """Moments, GPDEE density and extreme value of one channel.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n_samples, n_steps), or None
+        The stored histories (any float type; the GPDEE runs in float64); only needed for the
+        density and the closure, or when ``moments`` or ``maxima`` are not given.
+    times, front : ndarray, shape (n_steps,)
+    probabilities : ndarray, shape (n_samples,)
+    settings : StochasticSettings
+        The GPDEE grid, limiter, centring, density decimation, closure paths.
+    density : bool
+        Solve the GPDEE (:attr:`StochasticPlan.densities`).
+    closure : bool
+        Estimate the maximum by the Gaussian closure (:meth:`StochasticPlan.closure`).
+    limits : sequence of (str, float), optional
+        Default :func:`channel_limits` of ``name``.
+    moments : (ndarray, ndarray), each shape (n_steps,), optional
+        The weighted mean and std, accumulated in float64 as the samples arrived (default:
+        computed from ``values``).
+    maxima : ndarray, shape (n_samples,), optional
+        ``max_t |X_q|`` of every sample (default: from ``values``).
+
+    Returns
+    -------
+    arrays : dict
+        Dataset name (relative to ``channels/<name>/``) → array.
+    attrs : dict
+        Attributes of ``extreme`` and the GPDEE figures.
+    """
+    h = float(times[1] - times[0])
+    keep = pdf_steps(times.size, settings.pdf_every)
+    if values is not None:
+        values = np.asarray(values, dtype=float)
+    mean, std = weighted_moments(values, probabilities) if moments is None else moments
+    stats = {"mean": mean, "std": std}
+    attrs: dict = {}
+    if density:
+        t0 = time.perf_counter()
+        offset = mean if settings.center else np.zeros_like(mean)
+        centred = values - offset
+        rates = np.gradient(centred, h, axis=1)
+        dens = solve(centred, rates, times, probabilities, n_grid=settings.n_grid,
+                     margin=settings.margin, limiter=settings.limiter)
+        attrs["gpdee_seconds"] = time.perf_counter() - t0
+        attrs["gpdee_max_substeps"] = int(dens.substeps.max())
+        if settings.center:
+            grid, pdf = shift_density(dens.grid, dens.pdf[keep], offset[keep], settings.n_grid)
+        else:
+            grid, pdf = dens.grid, dens.pdf[keep]
+        stats.update(pdf=pdf, pdf_grid=grid, pdf_time=times[keep],
+                     pdf_front_position=front[keep], pdf_absorbed=dens.absorbed[keep],
+                     pdf_mean=dens.mean + offset, pdf_std=dens.std)
+    if maxima is None:
+        maxima = indices.peak_over_passage(name, values)
+    limits = channel_limits(name) if limits is None else limits
+    lim = np.array([v for _, v in limits], dtype=float)
+    if closure:
+        paths = gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
+        stats["extreme/closure_maxima"] = paths
+        attrs.update(estimator="gaussian-closure", closure_paths=int(settings.closure_paths))
+        ev = histogram_extreme_value(paths, n_grid=settings.n_grid, margin=settings.margin)
+    else:
+        attrs["estimator"] = "samples"
+        ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
+                           limiter=settings.limiter)
+    stats.update({
+        "extreme/maxima": maxima, "extreme/grid": ev.grid, "extreme/pdf": ev.pdf,
+        "extreme/cdf": ev.cdf, "extreme/limits": lim,
+        "extreme/exceedance": np.array([ev.exceedance(v) for v in lim]),
+        "extreme/exceedance_samples": np.array(
+            [float(probabilities @ (maxima > v)) for v in lim]),
+    })
+    attrs.update(mean=ev.mean, std=ev.std, absorbed=ev.absorbed)
+    return stats, attrs
+
+
+def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=None,
+                     histories=None) -> int:
+    """Statistics of the plan's channels not yet final; the GPDEE of one channel per worker
+    of ``pool`` if given.
+
+    The moments, maxima and MCS histogram come from ``running``
+    (:class:`~orchestrator.analysis.running.RunningStatistics`); histories are needed only for
+    the GPDEE and the closure, one channel at a time: from ``histories(name)`` when it has
+    them (the run's in memory), else read from the file. Each channel's statistics are
+    swapped in at once and marked final (:meth:`ResultWriter.swap_statistics`); channels
+    already final for these settings are skipped, so a rerun after an interruption computes
+    only the others. Returns the number of channels computed.
+    """
+    key = plan.statistics_key
+    times, front = plan.grid.times, plan.grid.front_positions
+    if writer.attr("statistics_settings") != key:
+        writer.set_attrs(statistics_settings=key, statistics_complete=False)
+        writer.flush()
+    names = [n for n in plan.channels
+             if writer.attr("statistics_complete", path=f"channels/{n}") != key]
+    if not names:
+        writer.set_attrs(statistics_complete=True)
+        return 0
+
+    def store(name: str, stats: dict, attrs: dict) -> None:
+        if "gpdee_seconds" in attrs:
+            logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
+                        attrs["gpdee_seconds"], attrs["gpdee_max_substeps"])
+        node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed",
+                                                        "estimator", "closure_paths")
+                                  if k in attrs},
+                      "extreme/limits": {"labels": ";".join(
+                          label for label, _ in plan.limits[name])}}
+        if "gpdee_seconds" in attrs:
+            node_attrs["pdf"] = {"gpdee_seconds": attrs["gpdee_seconds"]}
+        writer.swap_statistics(name, stats, node_attrs, key)
+
+    def job(name: str) -> tuple:
+        density, closure = name in plan.densities, plan.closure(name)
+        values = None
+        if density or closure:
+            values = histories(name) if histories is not None else None
+            if values is None:
+                values = writer.read(f"channels/{name}/samples")
+        run = running.statistics(name, times, front)
+        return ((name, values, times, front, plan.probabilities, plan.settings),
+                dict(density=density, closure=closure, limits=plan.limits[name],
+                     moments=run["moments"], maxima=run["maxima"]), run.get("hist", {}))
+
+    if pool is None or plan.method != "pdem" or len(names) < 2:
+        for name in names:
+            args, kwargs, extra = job(name)
+            stats, attrs = channel_statistics(*args, **kwargs)
+            store(name, {**stats, **extra}, attrs)
+    else:
+        import concurrent.futures as cf
+
+        futures = {}
+        for name in names:
+            args, kwargs, extra = job(name)
+            futures[pool.submit(partial(channel_statistics, **kwargs), *args)] = (name, extra)
+        for fut in cf.as_completed(futures):
+            name, extra = futures[fut]
+            stats, attrs = fut.result()
+            store(name, {**stats, **extra}, attrs)
+    writer.set_attrs(statistics_complete=True)
+    writer.flush()
+    return len(names)
