@@ -36,7 +36,7 @@ from ..errors import StudyError
 from ..fmi.locate import fmu_record, locate_fmus
 from ..fmi.vehicle_fmus import vehicle_plan
 from ..io.filelock import check_output_folder
-from .budget import check_budget, estimate, step_setting
+from .budget import MEMORY_FRACTION, available_memory, check_budget, estimate, step_setting
 from .limits import channel_limits
 
 __all__ = [
@@ -276,6 +276,10 @@ class StochasticPlan:
         Channel name → ``(unit, description)`` for the file.
     vehicle_fmu : str or None
         The vehicle FMUs the co-simulation runs (``VehiclePlan.label``), None without FMUs.
+    in_memory : tuple of str
+        The channels whose histories the statistics need (the GPDEE's and the closure's) and
+        that the run keeps in memory for them, as stored (rounded to the file's precision),
+        when the budget leaves room for them; empty: they are read back from the file.
     """
 
     method: str
@@ -296,6 +300,7 @@ class StochasticPlan:
     grid: TimeGrid
     units: Mapping[str, tuple[str, str]] = field(default_factory=dict)
     vehicle_fmu: str | None = None
+    in_memory: tuple[str, ...] = ()
 
     @property
     def n_samples(self) -> int:
@@ -464,13 +469,12 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise StudyError("workers", f"must be a positive integer, got {workers!r}")
     n_workers = 1 if scheduler is not None else int(workers)
-    check_budget(estimate(study, n_samples=n, n_dim=model.n_dim, n_channels=len(names),
-                          n_grid=settings.n_grid if method == "pdem" else 0,
-                          batch=batch_size(settings.batch_size, cls.supports_batch, n,
-                                           n_workers),
-                          engine=engine, kept=keep, value_bytes=study.output.precision // 8),
-                 steps=step_setting(study), samples="points" if method == "pdem" else "samples",
-                 out=out)
+    est = estimate(study, n_samples=n, n_dim=model.n_dim, n_channels=len(names),
+                   n_grid=settings.n_grid if method == "pdem" else 0,
+                   batch=batch_size(settings.batch_size, cls.supports_batch, n, n_workers),
+                   engine=engine, kept=keep, value_bytes=study.output.precision // 8)
+    check_budget(est, steps=step_setting(study),
+                 samples="points" if method == "pdem" else "samples", out=out)
     points, probabilities, meta = draw()
     settings = replace(settings, extreme=_extreme_estimator(study, cls, method,
                                                              settings.extreme))
@@ -490,12 +494,17 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
         meta["fmus"] = "[]"
     meta["keep_samples"] = keep
     catalogue = _catalogue(study)
+    densities = _density_channels(method, names, settings)
+    index_channels = tuple(c for c in names if indices.is_index(c))
+    needed = tuple(c for c in names if c in densities or (
+        method == "pdem" and settings.extreme == "gaussian" and c not in index_channels))
+    held = len(needed) * n * est.n_points * (study.output.precision // 8)
+    in_memory = needed if est.memory + held <= MEMORY_FRACTION * available_memory() else ()
     return StochasticPlan(
         method=method, study=study, engine=engine, engine_cls=cls, settings=settings,
-        channels=tuple(names), densities=_density_channels(method, names, settings),
-        index_channels=tuple(c for c in names if indices.is_index(c)),
+        channels=tuple(names), densities=densities, index_channels=index_channels,
         irregularity_model=model, points=points, probabilities=probabilities, meta=meta,
         keep_samples=keep, limits={c: tuple(channel_limits(c, study)) for c in names},
         statistics_key=_statistics_key(method, settings), grid=time_grid(study),
         units={c: (catalogue[c].unit, catalogue[c].description) for c in names},
-        vehicle_fmu=vehicle)
+        vehicle_fmu=vehicle, in_memory=in_memory)

@@ -76,10 +76,14 @@ class RunningStatistics:
     ``done`` marks of the samples it includes, every :data:`CHECKPOINT_SECONDS` and when the
     run stops for any reason; a resumed run restores it, so its statistics equal those of an
     uninterrupted run.
+
+    The histories of the channels ``in_memory`` are also kept in memory as stored (in the
+    file's precision), for the statistics that need them (:meth:`history`).
     """
 
     def __init__(self, writer: ResultWriter, names: Sequence[str], probabilities: np.ndarray,
-                 n_steps: int, hist_steps: np.ndarray | None, n_bins: int):
+                 n_steps: int, hist_steps: np.ndarray | None, n_bins: int,
+                 in_memory: Sequence[str] = (), precision: int = 32):
         from pdem.streaming import AlignedHistogram, WeightedMoments
 
         self.writer = writer
@@ -90,6 +94,10 @@ class RunningStatistics:
         self.pending: list[int] = []
         self.last = time.perf_counter()
         n_done = int(writer.done_mask.sum())
+        dtype = np.float32 if precision == 32 else np.float64
+        self.held = {name: np.full((writer.n_samples, n_steps), np.nan, dtype=dtype)
+                     for name in in_memory}
+        self.filled = np.zeros(writer.n_samples, dtype=bool) if self.held else None
         for name in self.names:
             base = f"channels/{name}/running"
             if n_done == 0:
@@ -129,6 +137,10 @@ class RunningStatistics:
             self.maxima[name][index] = indices.peak_over_passage(name, x[None, :])[0]
             if self.hist_steps is not None:
                 self.hist[name].add(x[self.hist_steps])
+            if name in self.held:
+                self.held[name][index] = x
+        if self.held:
+            self.filled[index] = True
         self.pending.append(int(index))
         if time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
             self.checkpoint()
@@ -148,6 +160,13 @@ class RunningStatistics:
         w.mark_done(self.pending)
         self.pending = []
         self.last = time.perf_counter()
+
+    def history(self, name: str) -> np.ndarray | None:
+        """Every sample's history of ``name`` as stored, if all were computed in this run
+        (None: some were computed before a resume, or the channel is not held)."""
+        if name not in self.held or not self.filled.all():
+            return None
+        return self.held[name]
 
     def statistics(self, name: str, times: np.ndarray, front: np.ndarray) -> dict:
         """Mean, std, maxima and (MCS) the histogram of one channel from the running state."""
@@ -204,7 +223,8 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
         hist_steps = pdf_steps(grid.times.size, plan.settings.pdf_every) \
             if plan.method == "mcs" else None
         sink = RunningStatistics(writer, plan.channels, plan.probabilities, grid.times.size,
-                                 hist_steps, plan.settings.n_grid)
+                                 hist_steps, plan.settings.n_grid, in_memory=plan.in_memory,
+                                 precision=study.output.precision)
         t0 = time.perf_counter()
         try:
             report = run_samples(TrainBridgeFactory.from_plan(plan), plan.points, pending, sink,
@@ -221,7 +241,8 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
             raise SampleFailureError(report.failures)
         t1 = time.perf_counter()
         computed = write_statistics(writer, plan, sink,
-                                    pool=pool if scheduler is None else None)
+                                    pool=pool if scheduler is None else None,
+                                    histories=sink.history)
         outcome.statistics_wall_time = time.perf_counter() - t1
         if computed:
             writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
