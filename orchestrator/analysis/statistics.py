@@ -14,7 +14,6 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
-from functools import partial
 
 import numpy as np
 
@@ -123,6 +122,11 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
     return stats, attrs
 
 
+def _channel_task(args: tuple, kwargs: dict) -> tuple[dict, dict]:
+    """:func:`channel_statistics` as one picklable pool task."""
+    return channel_statistics(*args, **kwargs)
+
+
 def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=None,
                      histories=None) -> int:
     """Statistics of the plan's channels not yet final; the GPDEE of one channel per worker
@@ -183,7 +187,7 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
         futures = {}
         for name in names:
             args, kwargs, extra = job(name)
-            futures[pool.submit(partial(channel_statistics, **kwargs), *args)] = (name, extra)
+            futures[pool.submit(_channel_task, args, kwargs)] = (name, extra)
         for fut in cf.as_completed(futures):
             name, extra = futures[fut]
             stats, attrs = fut.result()

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from orchestrator.analysis import stochastic
+from orchestrator.analysis import plan, stochastic
 from orchestrator.cli.main import main
 
 from .test_stochastic import TINY
@@ -168,10 +168,10 @@ def test_a_large_mcs_keeps_the_first_1000_histories_by_default(study_file, tmp_p
     full = tmp_path / "full.h5"
     assert run(study_file, "mcs", full, "--samples", "8", "--seed", "3",
                "--precision", "64") == 0
-    monkeypatch.setattr(stochastic, "KEEP_ALL_UP_TO", 6)
-    monkeypatch.setattr(stochastic, "KEEP_BEYOND", 4)
-    assert stochastic.default_keep_samples("mcs", 6) == 6
-    assert stochastic.default_keep_samples("pdem", 8) == 8
+    monkeypatch.setattr(plan, "KEEP_ALL_UP_TO", 6)
+    monkeypatch.setattr(plan, "KEEP_BEYOND", 4)
+    assert plan.default_keep_samples("mcs", 6) == 6
+    assert plan.default_keep_samples("pdem", 8) == 8
     part = tmp_path / "part.h5"
     assert run(study_file, "mcs", part, "--samples", "8", "--seed", "3",
                "--precision", "64") == 0
