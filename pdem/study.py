@@ -6,7 +6,7 @@ and reused for every sample that worker computes):
 
 * ``model(point) -> dict name → ndarray (n_steps,)`` — one sample; ``point`` has shape (n_dim,);
 * optionally ``model.run_batch(points) -> dict name → ndarray (n, n_steps)`` — many samples at
-  once (used when :attr:`DriverConfig.batch_size` > 1, e.g. the monolithic train–bridge engine);
+  once (used when :attr:`DriverConfig.batch_size` > 1, e.g. a model that integrates many samples in one solve);
 * optionally ``model.close()`` — release resources when the worker is done with it.
 
 :func:`run_samples` evaluates the model at the pending sample indices and hands every finished
@@ -332,9 +332,13 @@ def _die(code: int) -> None:
     os._exit(code)
 
 
+#: Name prefix of a worker's private temporary folder (``<prefix><pid>_<random>``).
+WORKER_DIR_PREFIX = "pdem_worker_"
+
+
 def _sweep_stale_worker_dirs(root: str) -> None:
     """Remove the temporary folders of workers that died without cleaning up (SIGKILL)."""
-    for path in Path(root).glob("tb_worker_*"):
+    for path in Path(root).glob(f"{WORKER_DIR_PREFIX}*"):
         try:
             pid = int(path.name.split("_")[2])
             os.kill(pid, 0)
@@ -377,7 +381,7 @@ def worker_guard(parent_pid: int) -> None:
     * a watchdog thread checks every :data:`WATCHDOG_PERIOD` seconds that ``parent_pid`` is
       still the parent, and leaves the same way when it is not (the parent was killed);
     * the worker's temporary files (e.g. extracted FMUs) go to a private folder
-      ``tb_worker_<pid>_*`` in the system temporary folder, removed when the worker ends;
+      ``pdem_worker_<pid>_*`` (:data:`WORKER_DIR_PREFIX`) in the system temporary folder, removed when the worker ends;
       folders of workers that were killed outright are removed by the next worker.
 
     Parameters
@@ -390,7 +394,7 @@ def worker_guard(parent_pid: int) -> None:
     signal.signal(signal.SIGTERM, lambda signum, frame: _die(128 + signum))
     root = tempfile.gettempdir()
     _sweep_stale_worker_dirs(root)
-    _WORKER_TMP = tempfile.mkdtemp(prefix=f"tb_worker_{os.getpid()}_", dir=root)
+    _WORKER_TMP = tempfile.mkdtemp(prefix=f"{WORKER_DIR_PREFIX}{os.getpid()}_", dir=root)
     tempfile.tempdir = _WORKER_TMP
     multiprocessing.util.Finalize(None, _worker_exit, exitpriority=100)
 
