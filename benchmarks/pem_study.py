@@ -314,7 +314,7 @@ def permutation_spread(rf, n_seeds: int = 20, n_mcs: int = 5000, seed: int = 0) 
     from orchestrator.coupling.interface import irregularity_model
     from orchestrator.analysis.pem import pem_moments
     from pdem.points import mc_points
-    from pdem.random_function import PERMUTATION_SEED, RandomFunctionModel
+    from track.random_function import PERMUTATION_SEED, RandomFunctionModel
 
     model = irregularity_model(rf)
     basis: dict = {}
@@ -354,7 +354,7 @@ def dense_theta(rf, n_seeds: int = 6, counts=(301, 1201, 4801, 19201), n_mcs: in
     from orchestrator.analysis.pem import pem_moments
     from orchestrator.coupling.interface import irregularity_model
     from pdem.points import mc_points
-    from pdem.random_function import PERMUTATION_SEED, RandomFunctionModel
+    from track.random_function import PERMUTATION_SEED, RandomFunctionModel
 
     model = irregularity_model(rf)
     basis: dict = {}

@@ -1,6 +1,7 @@
-"""The distribution of the maximum over the passage: a Gaussian closure, and its quantiles.
+"""The distribution of the maximum of a response over time: a Gaussian closure, and its quantiles.
 
-Why a closure. With the random-function points (:mod:`pdem.random_function`) the weighted
+Why a closure. With points that reproduce the excitation's second moments exactly (e.g. those of
+a fixed-frequency random-function representation of a Gaussian field) the weighted
 samples reproduce every second moment of a linear response *exactly*, the covariance
 ``C(t, s)`` between any two instants included (discrete orthogonality holds for every pair of
 coefficients, whatever instants they multiply). They do not reproduce the distribution of the
@@ -21,8 +22,8 @@ nonlinear model, or a non-Gaussian excitation, the closure is wrong by construct
 sample maxima (``extreme_value`` of :mod:`pdem.gpdee` on them) are the estimate.
 
 :func:`weighted_quantiles` and :func:`bootstrap_quantiles` give the quantiles of a weighted
-sample and a Monte Carlo sample's percentile-bootstrap interval, as ``trainbridge compare``
-reports them. :func:`histogram_extreme_value` turns the closure's maxima into the distribution
+sample and a Monte Carlo sample's percentile-bootstrap interval, as a comparison of two
+studies reports them. :func:`histogram_extreme_value` turns the closure's maxima into the distribution
 of the extreme on a grid: with tens of thousands of equally likely paths the GPDEE of the
 equivalent extreme-value process (:func:`pdem.gpdee.extreme_value`, whose cost grows with the
 number of points times the grid's Courant number) would only smooth their histogram, at a

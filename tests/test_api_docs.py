@@ -55,9 +55,11 @@ def test_entry_points_are_annotated(target):
 def test_py_typed_is_package_data():
     import orchestrator
     import pdem
+    import track
 
-    for pkg in (orchestrator, pdem):
+    for pkg in (orchestrator, pdem, track):
         assert (Path(pkg.__file__).parent / "py.typed").is_file()
     text = (DOC.parents[1] / "pyproject.toml").read_text()
-    assert '"orchestrator" = ["py.typed"]' in text and '"pdem" = ["py.typed"]' in text
+    assert '"orchestrator" = ["py.typed"]' in text and '"pdem" = ["py.typed"]' in text \
+        and '"track" = ["py.typed"]' in text
     assert '"orchestrator.config" = ["*.toml"]' in text     # default_study.toml beside study.py

@@ -1,7 +1,8 @@
 """The layers between the top-level packages and inside ``orchestrator``, checked with
 import-linter (``.importlinter``).
 
-``pdem`` and ``fmus`` never import ``orchestrator``; ``pdem`` never imports ``fmus``; inside
+``pdem`` and ``fmus`` never import ``orchestrator``; ``pdem`` imports neither ``fmus`` nor
+``track``; ``track`` never imports ``orchestrator``; inside
 ``orchestrator`` the subpackages form layers (``cli`` → ``analysis`` → ``config`` | ``report`` →
 ``engines`` → ``fmi`` → ``coupling`` → ``io`` → ``errors``). The first test runs ``lint-imports`` on
 the source tree, as CI does; the second plants a violation in a copy of the tree and checks that
@@ -19,7 +20,7 @@ import pytest
 pytest.importorskip("importlinter")
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("fmus", "orchestrator", "pdem")
+PACKAGES = ("fmus", "orchestrator", "pdem", "track")
 
 
 def _lint_imports(cwd: Path) -> subprocess.CompletedProcess:
@@ -35,12 +36,15 @@ def _lint_imports(cwd: Path) -> subprocess.CompletedProcess:
 def test_source_tree_keeps_the_layers():
     run = _lint_imports(ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "3 kept, 0 broken" in run.stdout
+    assert "5 kept, 0 broken" in run.stdout
 
 
 @pytest.mark.parametrize("module, line, broken", [
     ("pdem/gpdee.py", "from fmus.newmark import Newmark", "pdem never imports fmus"),
     ("fmus/newmark.py", "import orchestrator.errors", "pdem and fmus never import orchestrator"),
+    ("pdem/study.py", "from track.psd import psd_for", "pdem never imports track"),
+    ("track/psd.py", "from orchestrator.errors import StudyError",
+     "track never imports orchestrator"),
     # the three upward arrows the reshaping removed, planted back
     ("orchestrator/fmi/ssp.py", "from orchestrator.engines.registry import ENGINES",
      "orchestrator's internal layers"),
@@ -59,4 +63,4 @@ def test_a_planted_import_inside_a_function_breaks_a_contract(tmp_path, module, 
     run = _lint_imports(tmp_path)
     assert run.returncode == 1, run.stdout + run.stderr
     assert f"{broken} BROKEN" in run.stdout, run.stdout
-    assert "2 kept, 1 broken" in run.stdout, run.stdout
+    assert "4 kept, 1 broken" in run.stdout, run.stdout

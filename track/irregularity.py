@@ -364,7 +364,7 @@ class IrregularitySettings:
         Active fields, a subset of ("alignment", "cross_level", "vertical"); default
         vertical profile only (the paper's case).
     psd_family, psd_level : str
-        Spectrum family and level (:func:`pdem.psd.psd_for`); default German low.
+        Spectrum family and level (:func:`track.psd.psd_for`); default German low.
     band : (float, float)
         ``(lambda_min, lambda_max)`` wavelength band [m], default 2–80 m.
     n_components : int

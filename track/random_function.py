@@ -6,7 +6,7 @@ wavenumbers (uniform midpoints in Ω, :func:`midpoint_wavenumbers`)::
     r(x) = Σ_k a_k [X_k cos Ω_k x + Y_k sin Ω_k x],   a_k = √(G(Ω_k) ΔΩ_k)
 
 with orthonormal (zero-mean, unit-variance, uncorrelated) coefficients ``X_k, Y_k``; the wheels see
-``Φ(x) r(x)`` (the modulation of :class:`pdem.irregularity.Modulation`). Every second moment of a
+``Φ(x) r(x)`` (the modulation of :class:`track.irregularity.Modulation`). Every second moment of a
 linear response is then ``Σ_k a_k² (|y_k^c|² + |y_k^s|²)``, where ``y_k^c`` and ``y_k^s`` are the
 responses to the deterministic excitations ``Φ(x) cos Ω_k x`` and ``Φ(x) sin Ω_k x``: that sum is
 the pseudo-excitation method (PEM) on the same quadrature (:func:`pseudo_excitation_moments`).

@@ -9,10 +9,10 @@ by superposition), so for the modulated field ``Φ(x) r(x)`` with one-sided PSD 
 with ``ỹ_f,k`` the response to the pseudo-irregularity ``Φ(x) e^{iΩ_k x}`` in field ``f`` seen by
 every wheelset at its own position (the lags between wheels come with the positions). The
 quadrature is midpoints uniform in ln Ω (default) or in Ω on the band (``[track]
-wavenumber_spacing``, :func:`pdem.random_function.midpoint_wavenumbers`);
+wavenumber_spacing``, :func:`track.random_function.midpoint_wavenumbers`);
 independent fields add their variances. All ``2 N n_fields + 2`` columns (cosine and sine of each
 wavenumber, the smooth rail and one superposition probe) are integrated together by the
-monolithic engine (:func:`pdem.random_function.pseudo_excitation_moments`).
+monolithic engine (:func:`track.random_function.pseudo_excitation_moments`).
 
 File (``docs/results.md``): the layout of ``pdem`` / ``mcs`` files, with root attribute
 ``method = "pem"``, ``n_wavenumbers``, ``quadrature`` (``"midpoint-log"`` or
@@ -104,13 +104,13 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
         ``progress(n_columns_done)``.
     basis : dict, optional
         Filled with the pseudo-excitation responses
-        (:func:`pdem.random_function.pseudo_excitation_moments`).
+        (:func:`track.random_function.pseudo_excitation_moments`).
 
     Returns
     -------
     mean : dict of str to ndarray, shape (n_steps,)
     variance : dict of str to ndarray, shape (n_fields, n_steps)
-    model : pdem.random_function.RandomFunctionModel
+    model : track.random_function.RandomFunctionModel
         The quadrature used.
 
     Raises
@@ -118,7 +118,7 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
     StudyError
         :func:`pem_refusal`, a bad ``n_wavenumbers``, or a failed superposition check.
     """
-    from pdem.random_function import pseudo_excitation_moments
+    from track.random_function import pseudo_excitation_moments
 
     refusal = pem_refusal(study)
     if refusal is not None:

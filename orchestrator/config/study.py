@@ -25,8 +25,8 @@ from typing import Any
 
 from fmus.bridge.kernel import BridgeParams
 from fmus.vehicle.params import PRESETS, VehicleParams
-from pdem.irregularity import PARTITIONS, PLACEMENTS, STEPS_PER_PERIOD
-from pdem.psd import PSD_FAMILIES, GermanHighSpeedPSD
+from track.irregularity import PARTITIONS, PLACEMENTS, STEPS_PER_PERIOD
+from track.psd import PSD_FAMILIES, GermanHighSpeedPSD
 
 from ..coupling.algorithms import ALGORITHMS
 from ..coupling.observers import channel_catalogue
@@ -66,7 +66,7 @@ IRREGULARITY_CASES: dict[str, tuple[str, ...]] = {
     "cross-level": ("cross_level",),
     "all": ("alignment", "cross_level", "vertical"),
 }
-#: ``family-level`` names of the spectra in :data:`pdem.psd.PSD_FAMILIES` (the German family's
+#: ``family-level`` names of the spectra in :data:`track.psd.PSD_FAMILIES` (the German family's
 #: levels are the keys of its amplitude table).
 PSD_NAMES: tuple[str, ...] = tuple(f"{family}-{level}" for family in PSD_FAMILIES
                                    for level in GermanHighSpeedPSD.A_V)

@@ -29,7 +29,7 @@ from .layout import TimeGrid, TrainLayout
 
 if TYPE_CHECKING:
     from ..config.study import Study
-    from pdem.irregularity import TrackIrregularity
+    from track.irregularity import TrackIrregularity
 
 logger = logging.getLogger(__name__)
 
@@ -43,16 +43,16 @@ def irregularity_model(study: Study):
 
     ``[track] representation = "shf"`` gives the paper's SHF model (``n_components`` random
     frequencies per field); ``"random-function"`` the fixed-frequency representation on
-    ``wavenumbers`` cells (:class:`pdem.random_function.RandomFunctionModel`).
+    ``wavenumbers`` cells (:class:`track.random_function.RandomFunctionModel`).
 
     Returns
     -------
-    pdem.irregularity.IrregularityModel or pdem.random_function.RandomFunctionModel or None
+    track.irregularity.IrregularityModel or track.random_function.RandomFunctionModel or None
     """
     tk = study.track
     if not tk.fields:
         return None
-    from pdem.irregularity import IrregularityModel
+    from track.irregularity import IrregularityModel
 
     model = IrregularityModel(
         fields=tk.fields, psd_family=tk.psd_family, psd_level=tk.psd_level,
@@ -61,7 +61,7 @@ def irregularity_model(study: Study):
         transition_length=tk.transition_length, bridge_length=study.bridge.length)
     model.check_time_step(study.train.speed_m_s, study.run.dt)
     if tk.representation == "random-function":
-        from pdem.random_function import RandomFunctionModel
+        from track.random_function import RandomFunctionModel
 
         return RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
     return model
@@ -77,10 +77,10 @@ def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
 
     Returns
     -------
-    pdem.random_function.RandomFunctionModel or None
+    track.random_function.RandomFunctionModel or None
         ``None`` for a smooth rail.
     """
-    from pdem.random_function import RandomFunctionModel
+    from track.random_function import RandomFunctionModel
 
     model = irregularity_model(study)
     if model is None:
@@ -105,7 +105,7 @@ def irregularity_sample(study: Study, seed: int | None = None,
 
     Returns
     -------
-    pdem.irregularity.TrackIrregularity or None
+    track.irregularity.TrackIrregularity or None
     """
     model = irregularity_model(study)
     if model is None:

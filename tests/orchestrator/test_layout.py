@@ -6,7 +6,7 @@ import pytest
 from orchestrator.coupling.interface import WheelRailInterface
 from orchestrator.coupling.layout import time_grid, train_layout
 from orchestrator.config.study import load_study
-from pdem.irregularity import HarmonicIrregularity
+from track.irregularity import HarmonicIrregularity
 
 # ICE-3 geometry (Table 2): L_c = 24.775 m, s = 17.375/2 m, d = 1.25 m. Car body centre 12.3875 m
 # behind the car front; wheelsets at 12.3875 -+ 8.6875 -+ 1.25 m behind it.

@@ -10,7 +10,7 @@ from fmus.vehicle.params import VehicleParams
 from orchestrator.coupling.layout import time_grid, train_layout
 from orchestrator.engines.monolithic import MonolithicEngine
 from orchestrator.config.study import load_study
-from pdem.irregularity import TrackIrregularity
+from track.irregularity import TrackIrregularity
 
 
 def short_study(**overrides):

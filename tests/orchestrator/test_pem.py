@@ -8,7 +8,7 @@ about 500 steps). References the code under test does not compute:
   a bootstrap of its own samples;
 * the probability-weighted moments of the random-function samples, recomputed here with NumPy
   from the stored samples (second moments exact on ``2 N + 1`` Θ points by discrete
-  orthogonality, ``tests/pdem/test_random_function.py``).
+  orthogonality, ``tests/track/test_random_function.py``).
 """
 
 from __future__ import annotations

@@ -17,8 +17,8 @@ import pytest
 
 import orchestrator.config.study as study_module
 import pdem.gpdee
-import pdem.irregularity
-import pdem.random_function
+import track.irregularity
+import track.random_function
 from orchestrator.analysis import plan as plan_module
 from orchestrator.analysis import statistics
 from orchestrator.analysis.plan import StochasticSettings, batch_size, plan_mcs, plan_pdem
@@ -46,8 +46,8 @@ def _counting(monkeypatch, counts, owner, name, key):
 def counts(monkeypatch):
     c = Counter()
     _counting(monkeypatch, c, study_module, "study_from_dict", "study")
-    _counting(monkeypatch, c, pdem.irregularity.IrregularityModel, "__init__", "irregularity")
-    _counting(monkeypatch, c, pdem.random_function.RandomFunctionModel, "__init__",
+    _counting(monkeypatch, c, track.irregularity.IrregularityModel, "__init__", "irregularity")
+    _counting(monkeypatch, c, track.random_function.RandomFunctionModel, "__init__",
               "random_function")
     _counting(monkeypatch, c, MonolithicEngine, "__init__", "engine")
     _counting(monkeypatch, c, statistics, "channel_statistics", "statistics")

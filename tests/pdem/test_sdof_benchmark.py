@@ -3,7 +3,7 @@
 Problem. ``m ẍ + c ẋ + k x = F(t)``, ``x(0) = ẋ(0) = 0``, with ``m = 1 kg``, ``f_n = 2 Hz``,
 ``ζ = 5 %``. The load is a stationary process represented by stochastic harmonic functions
 (SHF): ``F(t) = Σ_{i=1..N} A_i cos(Ω_i t + φ_i)``, built by the project's own machinery
-(:class:`pdem.irregularity.IrregularityModel` with a custom spectrum: sub-band partition
+(:class:`track.irregularity.IrregularityModel` with a custom spectrum: sub-band partition
 ``sub_band_edges``, amplitude rule ``A_i = √(2 G(Ω_i)/p_i(Ω_i))``), with time in place of the
 track coordinate. ``G`` is a one-sided Kanai–Tajimi spectrum on ``[ω_l, ω_u] = [2, 40] rad/s``.
 N = 50 (the paper's default), so a representative point lives in ``[0, 1)^100``.
@@ -28,9 +28,9 @@ from scipy import integrate
 
 from fmus.newmark import Newmark
 from pdem.gpdee import solve
-from pdem.irregularity import IrregularityModel
+from track.irregularity import IrregularityModel
 from pdem.points import point_set
-from pdem.psd import PowerSpectrum
+from track.psd import PowerSpectrum
 
 # --- the oscillator ---------------------------------------------------------------------------
 MASS_KG = 1.0

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import signal, stats
 
-from pdem.irregularity import (
+from track.irregularity import (
     PARTITIONS,
     IrregularityModel,
     Modulation,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pdem.irregularity import IrregularityModel, SmoothRail
+from track.irregularity import IrregularityModel, SmoothRail
 
 
 @pytest.mark.parametrize("placement", ["omega", "wavelength"])

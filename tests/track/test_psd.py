@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pdem.psd import (
+from track.psd import (
     GermanHighSpeedPSD,
     PiecewisePowerLawPSD,
     RationalPSD,

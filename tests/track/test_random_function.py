@@ -1,4 +1,4 @@
-"""Pseudo-excitation moments and the random-function representation (pdem.random_function).
+"""Pseudo-excitation moments and the random-function representation (track.random_function).
 
 References, none computed by the code under test:
 
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from pdem.irregularity import IrregularityModel
-from pdem.random_function import (RandomFunctionModel, cas, midpoint_wavenumbers,
+from track.irregularity import IrregularityModel
+from track.random_function import (RandomFunctionModel, cas, midpoint_wavenumbers,
                                   pseudo_excitation_moments, theta_grid)
 
 #: Sprung mass: 1 Hz, 10 % damping, unit mass; speed 20 m/s (resonance at Ω = 2π/20 rad/m).
