@@ -1,7 +1,7 @@
 """Exact time-dependent mean and standard deviation of a study by pseudo-excitation (PEM).
 
 The train–bridge equations are linear in the irregularity (``docs/design.md``; the monolithic
-engine declares it, :attr:`MonolithicEngine.linear_in_irregularity`, and every PEM run checks it
+engine PEM runs on, :data:`PEM_ENGINE`, declares it, ``Engine.linear_in_irregularity``, and every PEM run checks it
 by superposition), so for the modulated field ``Φ(x) r(x)`` with one-sided PSD ``G``::
 
     E[y(t)] = y₀(t)  (the smooth-rail run),   Var y(t) = Σ_f Σ_k G_f(Ω_k) ΔΩ |ỹ_f,k(t)|²,
@@ -36,7 +36,7 @@ from ..config.study import Study
 from ..coupling.interface import fixed_frequency_model
 from ..coupling.layout import time_grid
 from ..coupling.observers import channel_catalogue
-from ..engines.monolithic import MonolithicEngine
+from ..engines.registry import engine_class, make_engine
 from ..errors import StudyError
 from ..io.filelock import output_lock, temporary_path
 from ..io.results import ResultWriter, check_replaceable
@@ -44,7 +44,12 @@ from .plan import DEFAULT_CHANNELS, resolve_channels
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["PemOutcome", "pem_refusal", "pem_moments", "run_pem"]
+__all__ = ["PEM_ENGINE", "PemOutcome", "pem_refusal", "pem_moments", "run_pem"]
+
+#: The engine PEM runs on (a name of :data:`orchestrator.engines.registry.ENGINES`): it must
+#: declare ``linear_in_irregularity`` (the moments are exact only for a linear model) and
+#: ``supports_batch`` (every pseudo-excitation column is integrated in one batch).
+PEM_ENGINE = "monolithic"
 
 
 @dataclass
@@ -83,9 +88,13 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
     if not study.track.fields:
         return ("track.irregularity", "is 'none': PEM needs a random irregularity "
                                       "(vertical, alignment, cross-level or all)")
-    if not MonolithicEngine.linear_in_irregularity:
-        return ("engine", "the monolithic engine does not declare itself linear in the "
+    cls = engine_class(PEM_ENGINE)
+    if not cls.linear_in_irregularity:
+        return ("engine", f"the {cls.name} engine does not declare itself linear in the "
                           "irregularity, so pseudo-excitation moments would not be exact")
+    if not cls.supports_batch:
+        return ("engine", f"the {cls.name} engine does not integrate samples together, which "
+                          "the pseudo-excitation columns need")
     return None
 
 
@@ -131,7 +140,7 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
     study = study.with_overrides({"output.channels": list(channels)})
     n_columns = 2 * model.n_total + 2
     # one batch: the per-step cost is one dense bridge solve with all columns as right sides
-    engine = MonolithicEngine(study, batch_size=n_columns)
+    engine = make_engine(study, PEM_ENGINE, batch_size=n_columns)
     try:
         mean, variance = pseudo_excitation_moments(
             lambda irr: engine.run_batch(irr, channels=list(channels)), model,
@@ -174,7 +183,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     if refusal is not None:
         raise StudyError(*refusal)
     names = resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
-    study = study.with_overrides({"output.channels": names, "engine.name": MonolithicEngine.name})
+    study = study.with_overrides({"output.channels": names, "engine.name": PEM_ENGINE})
     t0 = time.perf_counter()
 
     def report(done: int) -> None:
@@ -193,8 +202,8 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
     with output_lock(path, "out"):
         check_replaceable(path, overwrite, command="pem", replaceable=("pem",))
         tmp = temporary_path(path)  # written whole, then renamed into place
-        writer = ResultWriter(tmp, study_toml=study.stored_toml_text, engine=MonolithicEngine.name,
-                              coupling=MonolithicEngine.coupling_label(study), time=grid.times,
+        writer = ResultWriter(tmp, study_toml=study.stored_toml_text, engine=PEM_ENGINE,
+                              coupling=engine_class(PEM_ENGINE).coupling_label(study), time=grid.times,
                               front_position=grid.front_positions,
                               channels={c: (catalogue[c].unit, catalogue[c].description)
                                         for c in names},
