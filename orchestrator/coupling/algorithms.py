@@ -1,6 +1,7 @@
 """Coupling algorithms of the co-simulation master (a name → class registry).
 
-Each algorithm advances a :class:`orchestrator.engines.cosim.CosimSystem` (eight vehicles and one
+Each algorithm advances a :class:`~orchestrator.coupling.system.CoupledSystem` (the contract;
+:class:`orchestrator.engines.cosim.CosimSystem` implements it with eight vehicles and one
 bridge behind :mod:`orchestrator.fmi.slaves`) by one macro step ``t_n → t_{n+1} = (n+1) h`` and
 notifies its observers. The public :meth:`CouplingAlgorithm.step` owns the step counter, the
 status checks and the notifications; subclasses write ``_step_impl`` (template method).
@@ -29,6 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .observers import Observer
+from .system import CoupledSystem
 
 logger = logging.getLogger(__name__)
 
@@ -55,8 +57,9 @@ class CouplingAlgorithm(ABC):
 
     Parameters
     ----------
-    system : orchestrator.engines.cosim.CosimSystem
-        Initialised system (slaves initialised, buffers allocated).
+    system : CoupledSystem
+        Initialised system (slaves initialised, buffers allocated); the algorithm uses only
+        the members :class:`~orchestrator.coupling.system.CoupledSystem` declares.
     interface : orchestrator.coupling.interface.WheelRailInterface
     observers : sequence of Observer
     max_iterations : int
@@ -67,7 +70,7 @@ class CouplingAlgorithm(ABC):
 
     name = ""
 
-    def __init__(self, system, interface, observers: Sequence[Observer] = (), *,
+    def __init__(self, system: CoupledSystem, interface, observers: Sequence[Observer] = (), *,
                  max_iterations: int = 10, tolerance: float = 1e-8):
         if int(max_iterations) != max_iterations or max_iterations < 1:
             raise ValueError(f"max_iterations must be a positive integer, got {max_iterations}")

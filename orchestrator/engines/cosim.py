@@ -56,7 +56,9 @@ def bridge_contact_slots(archive: FmuArchive) -> int:
 
 
 class CosimSystem:
-    """Slaves, ports and buffers of one train on one bridge.
+    """Slaves, ports and buffers of one train on one bridge: the co-simulation's
+    :class:`~orchestrator.coupling.system.CoupledSystem`, the contract the coupling algorithms
+    drive.
 
     Parameters
     ----------

@@ -1,9 +1,7 @@
 """The engine contract of :class:`orchestrator.engines.base.Engine`: one progress unit, a context
-manager, unknown options refused, the default ``run_batch``, and callers that never ask an
-engine for its name."""
-
-import re
-from pathlib import Path
+manager, unknown options refused, the default ``run_batch``, and callers that ask the engine in
+use for its declarations (an engine under an unknown name, with the declarations the test sets,
+is run and refused as they say)."""
 
 import numpy as np
 import pytest
@@ -102,9 +100,105 @@ def test_every_registered_engine_declares_the_contract():
     assert engine_class("cosim").coupling_label(study) == study.coupling.name
 
 
-def test_no_caller_branches_on_an_engine_name():
-    root = Path(__file__).resolve().parents[2] / "orchestrator"
-    pattern = re.compile(r"""(name|engine)\s*[!=]=\s*["'](cosim|monolithic)["']""")
-    hits = [f"{p.relative_to(root)}:{i}" for p in root.rglob("*.py")
-            for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
-    assert not hits, hits
+class Renamed(OneByOne):
+    """The monolithic equations under a name no caller knows, with declarations the test sets:
+    what a caller does with an engine must follow from its declarations, never from its name."""
+
+    name = "renamed"
+    linear_in_irregularity = False
+
+
+@pytest.fixture
+def renamed(monkeypatch):
+    monkeypatch.setitem(ENGINES, Renamed.name, f"{__name__}:Renamed")
+    monkeypatch.setattr(Renamed, "linear_in_irregularity", False)
+    monkeypatch.setattr(Renamed, "supports_batch", False)
+    return Renamed
+
+
+def test_callers_ask_the_engine_in_use_for_its_declarations(renamed, tmp_path, monkeypatch):
+    """The Gaussian closure asks the engine in use whether it is linear; the batch rule asks
+    whether it integrates samples together; PEM asks the engine it declares (PEM_ENGINE); a
+    study on an unknown name runs and records that name and its coupling label."""
+    from orchestrator.analysis import pem
+    from orchestrator.analysis.plan import StochasticSettings, plan_pdem
+    from orchestrator.analysis.stochastic import run_pdem
+    from orchestrator.errors import StudyError
+
+    study = load_study(overrides=TINY)
+    channels = StochasticSettings(channels=("car1.body.az",))
+    gaussian = StochasticSettings(channels=("car1.body.az",), extreme="gaussian")
+    with pytest.raises(StudyError, match="renamed engine does not declare") as err:
+        plan_pdem(study, out=tmp_path / "a.h5", n_points=4, engine="renamed", settings=gaussian)
+    assert err.value.setting == "extreme"
+    monkeypatch.setattr(renamed, "linear_in_irregularity", True)
+    plan = plan_pdem(study, out=tmp_path / "a.h5", n_points=4, engine="renamed",
+                     settings=gaussian)
+    assert plan.settings.extreme == "gaussian" and plan.batch_size(40, 1) == 1
+    monkeypatch.setattr(renamed, "supports_batch", True)
+    assert plan.batch_size(40, 1) == 40
+
+    monkeypatch.setattr(pem, "PEM_ENGINE", "renamed")
+    monkeypatch.setattr(renamed, "linear_in_irregularity", False)
+    assert pem.pem_refusal(study)[0] == "engine"
+    monkeypatch.setattr(renamed, "linear_in_irregularity", True)
+    assert pem.pem_refusal(study) is None
+
+    out = run_pdem(study, out=tmp_path / "r.h5", n_points=4, engine="renamed",
+                   settings=channels, progress=False)
+    import h5py
+
+    with h5py.File(out.path, "r") as f:
+        assert f.attrs["engine"] == "renamed" and f.attrs["coupling"] == "monolithic"
+        assert f["done"][()].all()
+
+
+def test_the_cosim_system_declares_what_the_algorithms_use():
+    """Every member of the coupling contract is on ``CosimSystem`` with the contract's
+    parameters, and every member the algorithms call on their system is in the contract (a
+    recording system stands in and runs one step of each algorithm from the contract alone)."""
+    import inspect
+
+    from orchestrator.coupling.algorithms import ALGORITHMS
+    from orchestrator.coupling.system import CoupledSystem
+    from orchestrator.engines.cosim import CosimSystem
+
+    members = [m for m in dir(CoupledSystem) if not m.startswith("_")]
+    for name in members:
+        want = getattr(CoupledSystem, name)
+        if callable(want):
+            have = getattr(CosimSystem, name)
+            assert list(inspect.signature(have).parameters) == \
+                list(inspect.signature(want).parameters), name
+    declared = set(members) | set(CoupledSystem.__annotations__)
+
+    class Recording:
+        """Answers every contract member with a neutral value; anything else fails."""
+
+        def __init__(self, nw):
+            self.n_wheelsets, self.used = nw, set()
+            self.deck_motion = np.zeros((9, nw))
+
+        def __getattr__(self, name):
+            assert name in declared, f"the algorithms use {name!r}, which the contract lacks"
+            self.used.add(name)
+            if name == "vehicle_positions":
+                return lambda: np.zeros(self.n_wheelsets)
+            if name == "save_states":
+                return lambda: []
+            return lambda *args, **kwargs: None
+
+    grid = time_grid(load_study(overrides=TINY))
+
+    class Interface:
+        motion = loads = None
+        positions = np.zeros((grid.n_points, 4))
+
+    Interface.grid = grid
+
+    for name, cls in ALGORITHMS.items():
+        system = Recording(4)
+        system.board = None
+        algorithm = cls(system, Interface())
+        algorithm._step_impl(0)
+        assert system.used, name
