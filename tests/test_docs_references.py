@@ -1,4 +1,5 @@
-"""The repository stands alone: every page the code and the docs refer to is in the repository.
+"""The repository stands alone: every page the code and the docs refer to is in the repository,
+and every code path and dotted name the docs cite in backquotes exists.
 
 Scans the sources, tests, benchmarks and docs for references to a folder outside the repository
 (the working specs a clone does not have) and for references to ``docs/*.md`` pages, and checks
@@ -12,7 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SCANNED = ("fmus", "orchestrator", "pdem", "docs", "tests", "benchmarks")
+SCANNED = ("fmus", "orchestrator", "pdem", "track", "docs", "tests", "benchmarks")
 SUFFIXES = (".py", ".md", ".toml")
 #: The specification pages that were once outside the repository and now live in ``docs/``.
 SPEC_PAGES = ("model", "pdem", "interfaces", "coupling")
@@ -60,3 +61,53 @@ def test_bare_page_names_only_inside_docs():
     stray = [where for path in _files() if path.parent != ROOT / "docs"
              for where, line in _lines(path) if _BARE_PAGE.search(line)]
     assert not stray, f"bare page names outside docs/ (write docs/<page>.md): {stray}"
+
+
+_CODE = re.compile(r"`([^`]+)`")
+_PACKAGES = ("fmus", "orchestrator", "pdem", "track", "tests", "benchmarks")
+_PATH = re.compile(r"(?<![\w./-])((?:" + "|".join(_PACKAGES) + r")/[\w/.-]*\w)")
+_DOTTED = re.compile(r"(?<![\w./-])((?:fmus|orchestrator|pdem|track)(?:\.[A-Za-z_]\w*)+)")
+
+
+def _resolves(dotted: str) -> bool:
+    """A module, or a module and attributes below it (``pkg.mod.Class.method``)."""
+    import importlib
+
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+        except ImportError:
+            continue
+        try:
+            for name in parts[k:]:
+                obj = getattr(obj, name)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+def _cited(kind):
+    for path in sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]:
+        for where, line in _lines(path):
+            for span in _CODE.findall(line):
+                yield from ((where, hit) for hit in kind.findall(span))
+
+
+def test_every_code_path_the_docs_name_exists():
+    missing = [(where, p) for where, p in _cited(_PATH)
+               if not (ROOT / p).exists() and not (ROOT / p.split("::")[0]).exists()]
+    assert not missing, f"paths the docs name that do not exist: {missing}"
+
+
+def _claims_code(dotted: str) -> bool:
+    """``pkg.module...`` with a module or subpackage of that name: a code name (``track.psd``),
+    not a study setting of the same section (``track.wavelength_min``) or a file (``pdem.h5``)."""
+    pkg, sub = dotted.split(".")[:2]
+    return (ROOT / pkg / f"{sub}.py").is_file() or (ROOT / pkg / sub).is_dir()
+
+
+def test_every_dotted_name_the_docs_cite_resolves():
+    missing = [(where, d) for where, d in _cited(_DOTTED) if _claims_code(d) and not _resolves(d)]
+    assert not missing, f"names the docs cite that do not resolve: {missing}"

@@ -611,7 +611,7 @@ def check_replaceable(path: Path, overwrite: bool, command: str = "run",
 
 def write_run(path: str | Path, result, study_toml: str,
               attrs: Mapping[str, object] | None = None) -> Path:
-    """Write one :class:`~orchestrator.engines.registry.RunResult` (``n_samples = 1``), replacing the file.
+    """Write one :class:`~orchestrator.engines.result.RunResult` (``n_samples = 1``), replacing the file.
 
     The whole file is written under a temporary name in the same folder and renamed into place
     (:mod:`orchestrator.io.filelock`), so a reader never sees it half written. The root

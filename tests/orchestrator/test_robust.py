@@ -1,4 +1,4 @@
-"""Nothing lost, ever (issue 9): bad input, concurrent writers, kills at any moment, FMU records.
+"""Nothing lost, ever: bad input, concurrent writers, kills at any moment, FMU records.
 
 The study is the cheap one of ``test_stochastic.py`` (one trailer over one 10-element span, 636
 steps) with the monolithic engine in-process. References are independent of the code under test:
@@ -232,7 +232,7 @@ BAD_INPUTS = [
     "out-unwritable", "out-under-a-file", "figures-an-existing-file",
     "plot-out-an-existing-file", "run-plot-an-existing-file", "points-1e9", "samples-1e9",
     "wavelength-min-1e-6", "dt-tiny", "sobol-seed-negative",
-    # classes handled before issue 9, kept from regressing
+    # the classes of bad input handled first, kept from regressing
     "out-not-h5", "unknown-channel", "points-1", "speed-out-of-range", "unknown-setting",
 ]
 
@@ -274,7 +274,7 @@ def test_a_corrupt_cached_fmu_is_rebuilt(tmp_path, monkeypatch):
 
 
 # --------------------------------------------------------------------------------------------
-# defect 2: run must not replace a PDEM or MCS file
+# run must not replace a PDEM or MCS file
 # --------------------------------------------------------------------------------------------
 
 
@@ -295,7 +295,7 @@ def test_run_refuses_to_replace_a_study_file(pdem_file, study_file, tmp_path, ca
 
 
 # --------------------------------------------------------------------------------------------
-# defect 1: a second writer never touches a running study's file
+# a second writer never touches a running study's file
 # --------------------------------------------------------------------------------------------
 
 
@@ -347,7 +347,7 @@ def test_a_second_writer_is_refused_and_the_first_file_survives(pdem_file, study
 
 
 # --------------------------------------------------------------------------------------------
-# defect 3 and the fault injection: SIGKILL at seeded moments of each phase, then resume
+# the fault injection: SIGKILL at seeded moments of each phase, then resume
 # --------------------------------------------------------------------------------------------
 
 
@@ -480,7 +480,7 @@ def test_a_killed_rerun_with_another_grid_is_marked_and_finished(pdem_file, stud
 
 
 # --------------------------------------------------------------------------------------------
-# defect 6: FMUs are code
+# FMUs are code
 # --------------------------------------------------------------------------------------------
 
 

@@ -64,8 +64,8 @@ def _run(tmp_path, capsys, text: str) -> tuple[int, str]:
 
 
 def test_one_element_per_span_is_refused_before_the_run(tmp_path, capsys):
-    """The defect of issue 14: BridgeParams needs two elements, the study used to accept one and
-    the run failed with exit 1."""
+    """BridgeParams needs two elements; the study once accepted one and the run failed with
+    exit 1."""
     code, err = _run(tmp_path, capsys, "[bridge]\nn_elements = 1\n")
     assert code == 2 and "bridge.n_elements" in err and ">= 2" in err
     assert not (tmp_path / "r.h5").exists()

@@ -1,7 +1,7 @@
 """Process lifecycle of the generic driver: dead workers, dead parents, temporary files, Ctrl-C.
 
-Issue 9, defects 4 (orphans and leaks, the spurious "sample failed" on Ctrl-C) and the
-fault-injection item "kill one worker: the run finishes or reports the lost samples by id".
+Orphans and leaks, the spurious "sample failed" on Ctrl-C, and the fault injection "kill one
+worker: the run finishes or reports the lost samples by id".
 The models are toy ones (no FMU), so every failure here is the driver's.
 """
 
