@@ -323,9 +323,6 @@ class CosimSystem:
     def read_deck_motion(self) -> None:
         self.bridge.get(self.br_motion_port)
 
-    def read_bridge_monitors(self) -> None:
-        self.bridge.get(self.br_mon_port)
-
     def read_bridge_outputs(self) -> None:
         self.bridge.get(self.br_out_port)
 
@@ -424,7 +421,6 @@ class CosimEngine(Engine):
         self.channels = study.output.select(
             list(channel_catalogue(study.train.n_cars, study.bridge.n_spans)))
         self._system: CosimSystem | None = None
-        self.last_algorithm = None
 
     @property
     def system(self) -> CosimSystem:
@@ -472,7 +468,6 @@ class CosimEngine(Engine):
             self.coupling, system, interface, (recorder, *observers),
             max_iterations=self.study.coupling.max_iterations,
             tolerance=self.study.coupling.tolerance)
-        self.last_algorithm = algorithm
         algorithm.run(progress=progress)
         wall = time.perf_counter() - wall0
         catalogue = channel_catalogue(self.study.train.n_cars, self.study.bridge.n_spans)

@@ -228,17 +228,6 @@ class ResultWriter:
             done[...] = flags
         self._file.flush()
 
-    def write_samples(self, channels: Mapping[str, np.ndarray]) -> None:
-        """Write all samples at once: each channel ``(n_samples, n_points)``; marks all done."""
-        for name in self.channels:
-            values = np.asarray(channels[name], dtype=float)
-            if values.shape != (self.n_samples, self.n_points):
-                raise ValueError(f"channel {name}: shape {values.shape}, expected "
-                                 f"({self.n_samples}, {self.n_points})")
-            self._file[f"channels/{name}/samples"][...] = values[:self.keep_samples]
-        self._file["done"][...] = True
-        self._file.flush()
-
     # -- PDEM / MCS extras --------------------------------------------------------------------
 
     def write_points(self, points: np.ndarray, probabilities: np.ndarray | None = None) -> None:
