@@ -18,7 +18,7 @@ def _cmd_build(args) -> int:
     from .runner import build_fmus
 
     try:
-        vehicle, bridge = build_fmus(out=args.out, n_contacts=args.contacts, native=args.native,
+        vehicle, bridge = build_fmus(out=args.out, n_contacts=args.n_contacts, native=args.native,
                                      fmi=args.fmi)
     except StudyError:  # names a parameter: main() turns it into the flag
         raise
@@ -86,7 +86,7 @@ def _cmd_run(args) -> int:
         def progress(done: int) -> None:
             bar.update(done - bar.n)
 
-        outcome = run_once(study, out=args.out, plot_dir=args.plot, progress=progress,
+        outcome = run_once(study, out=args.out, plot_dir=args.plot_dir, progress=progress,
                            overwrite=args.overwrite)
     r = outcome.result
     print(f"engine {r.meta.get('engine')}, coupling {r.meta.get('coupling')}, "
@@ -130,7 +130,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                "  trainbridge build --native --out fmus_out\n"
                "  trainbridge build --fmi 3 --out fmus3_out")
     p.add_argument("--out", default=".", metavar="DIR", help="output directory")
-    p.add_argument("--contacts", type=int, default=32, metavar="N",
+    p.add_argument("--contacts", dest="n_contacts", type=int, default=32, metavar="N",
                    help="contact slots of Bridge.fmu (>= 4 x number of cars)")
     p.add_argument("--native", action="store_true",
                    help="also compile VehicleNative.fmu (C; needs cmake and a C compiler)")
@@ -177,7 +177,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="result file (an earlier single run there is replaced)")
     p.add_argument("--overwrite", action="store_true",
                    help="also replace a PDEM/MCS study or a foreign file at --out")
-    p.add_argument("--plot", default=None, metavar="DIR", help="also write figures here")
+    p.add_argument("--plot", dest="plot_dir", default=None, metavar="DIR",
+                   help="also write figures here")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser(

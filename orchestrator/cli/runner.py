@@ -72,12 +72,12 @@ def run_once(study: Study, *, out: str | Path, seed: int | None = None,
     from ..io.filelock import check_output_folder, output_lock
     from ..analysis.stochastic import check_figure_folder
 
-    path = check_output_folder(out, "--out")
+    path = check_output_folder(out, "out")
     if plot_dir is not None:
-        check_figure_folder(plot_dir, "--plot")
+        check_figure_folder(plot_dir, "plot_dir")
     check_budget(estimate(study), steps=step_setting(study), out=path)
     fmus = fmu_record(study, fmu_dir) if engine_class(study.engine.name).runs_fmus else "[]"
-    with output_lock(path, "--out"):
+    with output_lock(path, "out"):
         check_replaceable(path, overwrite)
         return _run_once_locked(study, path, seed, plot_dir, progress, fmu_dir, fmus)
 
@@ -105,17 +105,20 @@ def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
     """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``); with
     ``native`` also ``VehicleNative.fmu`` (the C vehicle; needs CMake and a C compiler). ``fmi``
     is the FMI version (2: pythonfmu, 3: pythonfmu3; the native vehicle is FMI 2.0 only)."""
-    if fmi not in (2, 3) or isinstance(fmi, bool):
-        raise StudyError("--fmi", f"must be 2 or 3, got {fmi!r}")
-    if native and fmi == 3:
-        raise StudyError("--native", "the native C vehicle is FMI 2.0 only: build it without "
-                                     "--fmi 3")
+    from ..config.study import FMI_VERSIONS
+
+    if isinstance(fmi, bool) or fmi not in FMI_VERSIONS:
+        raise StudyError("fmi", f"must be one of {', '.join(map(str, FMI_VERSIONS))}, "
+                                f"got {fmi!r}")
+    if native and fmi != 2:
+        raise StudyError("native", f"the native C vehicle is FMI 2.0 only: build it with "
+                                   f"`fmi` 2, not {fmi}")
     if isinstance(n_contacts, bool) or int(n_contacts) != n_contacts or n_contacts < 1:
-        raise StudyError("--contacts", f"must be a positive integer (four per car of the "
+        raise StudyError("n_contacts", f"must be a positive integer (four per car of the "
                                        f"longest train), got {n_contacts}")
     from ..io.filelock import check_output_folder
 
-    check_output_folder(Path(out) / "Vehicle.fmu", "--out")
+    check_output_folder(Path(out) / "Vehicle.fmu", "out")
     from fmus.build import build_all
 
     if native:
@@ -123,7 +126,7 @@ def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
 
         missing = compiler_available()
         if missing:
-            raise StudyError("--native", f"needs CMake and a C compiler: {missing}")
+            raise StudyError("native", f"needs CMake and a C compiler: {missing}")
     return build_all(out, int(n_contacts), native=native, fmi=fmi)
 
 

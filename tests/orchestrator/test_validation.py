@@ -106,13 +106,34 @@ def test_library_errors_name_parameters_and_the_cli_names_flags(tmp_path, capsys
 
 
 def test_no_module_outside_the_cli_spells_a_flag():
-    """A string literal that starts with ``--`` outside ``orchestrator/cli/`` (plot line styles
-    ``"--"`` aside) would be a flag name the library knows."""
+    """A string literal that starts with ``--`` outside the parser modules of
+    ``orchestrator/cli/`` (plot line styles ``"--"`` aside) would be a flag name the library
+    knows; the CLI's own library helpers (``cli/runner.py``) name parameters too."""
     import re
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2] / "orchestrator"
     flag = re.compile(r"""["']--[a-z]""")
-    hits = [f"{p.relative_to(root)}:{i}" for p in root.rglob("*.py") if "cli" not in p.parts
+    parsers = {"main.py", "core.py", "stochastic.py", "sweep.py", "export.py", "__init__.py"}
+    hits = [f"{p.relative_to(root)}:{i}" for p in root.rglob("*.py")
+            if "cli" not in p.parts or p.name not in parsers
             for i, line in enumerate(p.read_text().splitlines(), 1) if flag.search(line)]
     assert not hits, hits
+
+
+def test_the_cli_helpers_name_parameters_and_the_command_names_flags(tmp_path, capsys):
+    """``build_fmus`` (a helper of the CLI, callable as a library) says ``native`` and
+    ``fmi``; ``trainbridge build`` says ``--native`` and ``--fmi`` (the parser's translation)."""
+    from orchestrator.cli.runner import build_fmus
+    from orchestrator.errors import StudyError
+
+    with pytest.raises(StudyError) as info:
+        build_fmus(out=tmp_path, n_contacts=4, native=True, fmi=3)
+    assert info.value.setting == "native" and "`fmi`" in info.value.message
+    with pytest.raises(StudyError) as info:
+        build_fmus(out=tmp_path, n_contacts=0)
+    assert info.value.setting == "n_contacts" and "--" not in str(info.value)
+    code = main(["build", "--native", "--fmi", "3", "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--native the native C vehicle is FMI 2.0 only" in err and "--fmi 2" in err
+    assert not (tmp_path / "b").exists()
