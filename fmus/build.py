@@ -7,6 +7,7 @@ layout staged for FMU ``<name>`` is::
 
     tb_<name>_slave.py              the adapter (class <Name>(Fmi2Slave))
     tb_<name>_lib/__init__.py       fmus/__init__.py
+    tb_<name>_lib/errors.py         fmus/errors.py
     tb_<name>_lib/linalg.py         fmus/linalg.py
     tb_<name>_lib/newmark.py        fmus/newmark.py
     tb_<name>_lib/slave_support.py  fmus/slave_support.py
@@ -36,7 +37,7 @@ import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SHARED_MODULES = ("__init__.py", "linalg.py", "newmark.py", "slave_support.py")
+SHARED_MODULES = ("__init__.py", "errors.py", "linalg.py", "newmark.py", "slave_support.py")
 DEFAULT_CONTACTS = 32
 
 logger = logging.getLogger(__name__)

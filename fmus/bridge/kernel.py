@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..linalg import block_diag, eigh_generalized
 from ..newmark import NewmarkCoefficients
 from .beam import MODE_KINDS, Section, SpanModel, assemble_span, n_non_axial_modes
@@ -148,7 +149,8 @@ class BridgeParams:
             value = getattr(self, name)
             unit = PARAM_UNITS[name]
             shown = f"{value:g}" if isinstance(value, numbers.Real) else repr(value)
-            raise ValueError(f"{name} must be {requirement}, got {shown}{' ' + unit if unit else ''}")
+            raise ParameterError(name, f"must be {requirement}, got {shown}"
+                                       f"{' ' + unit if unit else ''}")
 
         for f in fields(self):
             value = getattr(self, f.name)

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
+
 _UNITS = {
     "m_c": "kg", "J_cx": "kg m^2", "J_cy": "kg m^2", "J_cz": "kg m^2",
     "m_t": "kg", "J_tx": "kg m^2", "J_ty": "kg m^2", "J_tz": "kg m^2",
@@ -109,29 +111,30 @@ class VehicleParams:
 
         Raises
         ------
-        ValueError
-            With a message naming the parameter, e.g. ``"k1z must be positive, got -3.0 N/m"``.
+        ParameterError
+            A ``ValueError`` with the parameter as :attr:`~fmus.errors.ParameterError.parameter`
+            and a message naming it, e.g. ``"k1z must be positive, got -3.0 N/m"``.
         """
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             unit = _UNITS[f.name]
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"{f.name} must be a real number, got {value!r}")
+                raise ParameterError(f.name, f"must be a real number, got {value!r}")
             if not math.isfinite(value):
-                raise ValueError(f"{f.name} must be finite, got {value} {unit}")
+                raise ParameterError(f.name, f"must be finite, got {value} {unit}")
             if f.name in _POSITIVE and not value > 0:
-                raise ValueError(f"{f.name} must be positive, got {value} {unit}")
+                raise ParameterError(f.name, f"must be positive, got {value} {unit}")
             if f.name in _NON_NEGATIVE and value < 0:
-                raise ValueError(f"{f.name} must be non-negative, got {value} {unit}")
+                raise ParameterError(f.name, f"must be non-negative, got {value} {unit}")
         if not self.d < self.s:
-            raise ValueError(
-                f"d must be smaller than s (wheelsets of the two bogies may not overlap), "
-                f"got d = {self.d} m, s = {self.s} m"
+            raise ParameterError(
+                "d", f"must be smaller than s (wheelsets of the two bogies may not overlap), "
+                     f"got d = {self.d} m, s = {self.s} m"
             )
         if not self.s + self.d <= 0.5 * self.L_c:
-            raise ValueError(
-                f"L_c must be at least 2 (s + d) = {2 * (self.s + self.d)} m so that every "
-                f"wheelset is under the car, got {self.L_c} m"
+            raise ParameterError(
+                "L_c", f"must be at least 2 (s + d) = {2 * (self.s + self.d)} m so that every "
+                       f"wheelset is under the car, got {self.L_c} m"
             )
 
     def replace(self, **changes) -> "VehicleParams":

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from fmus.bridge.kernel import BridgeParams
+from fmus.errors import ParameterError
 from fmus.vehicle.params import PRESETS, VehicleParams
 from track.irregularity import PARTITIONS, PLACEMENTS, STEPS_PER_PERIOD
 from track.psd import PSD_FAMILIES, GermanHighSpeedPSD
@@ -462,11 +463,10 @@ def _check_car(params: Mapping, prefix: str) -> dict[str, float]:
             raise StudyError(f"{prefix}.{key}", f"must be a finite number, got {value!r}")
     try:
         return VehicleParams(**{k: float(params[k]) for k in CAR_PARAMETERS}).as_dict()
-    except ValueError as exc:
-        key = str(exc).split()[0]
-        setting = f"{prefix}.{key}" if key in CAR_PARAMETERS else prefix
-        raise StudyError(setting, str(exc)[len(key) + 1:] if key in CAR_PARAMETERS
-                         else str(exc)) from None
+    except ParameterError as exc:
+        if exc.parameter in CAR_PARAMETERS:
+            raise StudyError(f"{prefix}.{exc.parameter}", exc.requirement) from None
+        raise StudyError(prefix, str(exc)) from None
 
 
 def _car_fmus(table: Any, n_cars: int) -> dict[int, str]:
@@ -584,11 +584,10 @@ def _bridge(br: Mapping) -> BridgeConfig:
               if getattr(bridge, name) is not None}
     try:  # the kernel's own checks (e.g. n_elements >= 2): the model owns its ranges
         BridgeParams(**kernel)
-    except ValueError as exc:
-        key = str(exc).split()[0]
-        if key not in BRIDGE_PARAMETERS:
+    except ParameterError as exc:
+        if exc.parameter not in BRIDGE_PARAMETERS:
             raise StudyError("bridge", str(exc)) from None
-        raise StudyError(f"bridge.{key}", str(exc)[len(key) + 1:]) from None
+        raise StudyError(f"bridge.{exc.parameter}", exc.requirement) from None
     return bridge
 
 

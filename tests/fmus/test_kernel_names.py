@@ -84,3 +84,24 @@ def test_wheelset_offsets_behind_the_train_front():
     s, d = TRACTOR.s, TRACTOR.d
     by_centre = (front + 0.5 * TRACTOR.L_c) + np.array([-s - d, -s + d, s - d, s + d])
     assert np.array_equal(TRACTOR.wheelset_offsets(front), by_centre)
+
+
+def test_a_kernel_names_the_bad_parameter_as_an_attribute():
+    """The study maps a refusal to its setting by ``ParameterError.parameter`` (no message
+    parsing): one parameter of each kernel, and the cross-parameter checks, which name the
+    parameter the message is about."""
+    import pytest
+
+    from fmus.errors import ParameterError
+
+    cases = [(lambda: TRACTOR.replace(k1z=-3.0), "k1z", "must be positive, got -3.0 N/m"),
+             (lambda: TRACTOR.replace(d=TRACTOR.s), "d", "must be smaller than s"),
+             (lambda: TRACTOR.replace(L_c=1.0), "L_c", "must be at least 2 (s + d)"),
+             (lambda: bridge.BridgeParams(n_elements=1), "n_elements", "must be an integer >= 2"),
+             (lambda: bridge.BridgeParams(damping_ratio=1.0), "damping_ratio", "must be in [0, 1)")]
+    for make, parameter, requirement in cases:
+        with pytest.raises(ParameterError) as info:
+            make()
+        assert info.value.parameter == parameter
+        assert info.value.requirement.startswith(requirement)
+        assert str(info.value) == f"{parameter} {info.value.requirement}"
