@@ -27,6 +27,7 @@ from fmus.bridge.kernel import BridgeParams
 from fmus.errors import ParameterError
 from fmus.vehicle.params import PRESETS, VehicleParams
 from track.irregularity import PARTITIONS, PLACEMENTS, STEPS_PER_PERIOD
+from track.random_function import SPACINGS
 from track.psd import PSD_FAMILIES, GermanHighSpeedPSD
 
 from ..coupling.algorithms import ALGORITHMS
@@ -609,8 +610,7 @@ def _track(tk: Mapping) -> TrackConfig:
         representation=_choice(tk, "representation", "track", REPRESENTATIONS),
         wavenumbers=_number(tk, "wavenumbers", "track", low=1, high=100000, low_open=False,
                             integer=True),
-        wavenumber_spacing=_choice(tk, "wavenumber_spacing", "track",
-                                   ("log-linear", "log", "omega")),
+        wavenumber_spacing=_choice(tk, "wavenumber_spacing", "track", SPACINGS),
     )
     if track.wavelength_max <= track.wavelength_min:
         raise StudyError("track.wavelength_max",

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from fmus.bridge.kernel import CONTACT_MOTION_NAMES, MONITOR_NAMES, OFF_BRIDGE_X
-from fmus.vehicle.matrices import DOF_NAMES
+from fmus.vehicle.matrices import DOF_NAMES, N_WHEELSETS
 
 __all__ = ["MOTION_SUFFIXES", "MONITOR_NAMES", "BODY_NAMES", "BODY_OUTPUTS", "WHEEL_FORCES",
            "VEHICLE_OUTPUTS", "OFF_BRIDGE_X", "ChannelAddress", "N_WHEELSETS"]
@@ -22,8 +22,6 @@ __all__ = ["MOTION_SUFFIXES", "MONITOR_NAMES", "BODY_NAMES", "BODY_OUTPUTS", "WH
 #: Rows of a motion block handed to a wheelset / read from a bridge contact: displacements,
 #: rates, accelerations of (y, θ, z) (the bridge kernel's contact-motion order).
 MOTION_SUFFIXES: tuple[str, ...] = CONTACT_MOTION_NAMES
-#: Wheelsets per car.
-N_WHEELSETS = 4
 #: The rigid bodies of a car as the vehicle FMU names them, and their free DOFs (kernel order).
 BODY_NAMES: tuple[str, ...] = tuple(dict.fromkeys(name.split(".")[0] for name in DOF_NAMES))
 _BODY_DOFS: tuple[str, ...] = tuple(dict.fromkeys(name.split(".")[1] for name in DOF_NAMES))

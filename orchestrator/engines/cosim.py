@@ -27,7 +27,8 @@ from ..coupling.algorithms import make_algorithm
 from ..coupling.interface import WheelRailInterface
 from ..coupling.layout import TimeGrid, TrainLayout, time_grid, train_layout
 from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
-from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, OFF_BRIDGE_X, VEHICLE_OUTPUTS
+from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, N_WHEELSETS, OFF_BRIDGE_X, \
+    VEHICLE_OUTPUTS
 from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
 from ..fmi.vehicle_fmus import vehicle_plan
@@ -41,7 +42,8 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["CosimSystem", "CosimEngine"]
 
-_X_COL = 12
+#: Column of ``wheelset[1].x`` in a vehicle's output block (the positions follow, one per wheelset).
+_X_COL = VEHICLE_OUTPUTS.index("wheelset[1].x")
 _FZ_FY_MX = np.array([2, 0, 1])  # rows z, y, θ of a (y, θ, z) block
 
 
@@ -104,7 +106,7 @@ class CosimSystem:
         nc, nw, ns = self.n_cars, self.n_wheelsets, self.n_slots
         n_spans = self.study.bridge.n_spans
         # vehicles
-        self.veh_in = np.zeros((nc, 9, 4))
+        self.veh_in = np.zeros((nc, 9, N_WHEELSETS))
         self.veh_out = np.zeros((nc, len(VEHICLE_OUTPUTS)))
         in_names = [f"wheelset[{k}].{m}" for m in MOTION_SUFFIXES for k in range(1, 5)]
         self.veh_in_ports = [v.port(in_names, self.veh_in[i].reshape(-1))
@@ -133,14 +135,15 @@ class CosimSystem:
         self.br_mass = np.zeros((2, ns))
         self.br_mass_port = b.port([f"contact[{c}].{f}" for f in ("m", "J") for c in slots],
                                    self.br_mass.reshape(-1))
-        self.veh_mass = np.zeros((nc, 8))
+        self.veh_mass = np.zeros((nc, 2 * N_WHEELSETS))
         self.veh_mass_ports = [v.port([f"wheelset[{k}].{f}" for f in ("m", "J")
                                        for k in range(1, 5)], self.veh_mass[i])
                                for i, v in enumerate(self.vehicles)]
         # views used per step
         self.deck_motion = self.br_out[:9 * ns].reshape(9, ns)[:, :nw]
-        self._veh_in_by_field = self.veh_in.transpose(1, 0, 2)  # (9, n_cars, 4) view
-        self._veh_loads = self.veh_out[:, :12].reshape(nc, 3, 4).transpose(1, 0, 2)
+        self._veh_in_by_field = self.veh_in.transpose(1, 0, 2)  # (9, n_cars, N_WHEELSETS) view
+        self._veh_loads = self.veh_out[:, :3 * N_WHEELSETS].reshape(nc, 3, N_WHEELSETS) \
+            .transpose(1, 0, 2)
         # wheel forces on the rail at the step end (Fz, Fy, Mx) by contact, see update_wheel_loads
         self.wheel_loads = np.zeros((3, nw))
         self._loads_s = np.zeros((3, nw))
@@ -164,7 +167,7 @@ class CosimSystem:
                 index[name] = ("bridge", 9 * ns + mon[a.variable])
             elif a.subsystem == "wheelset":
                 row = force_row[a.quantity]
-                index[name] = ("wheel_loads", row * nw + 4 * (a.car - 1) + a.index - 1)
+                index[name] = ("wheel_loads", row * nw + N_WHEELSETS * (a.car - 1) + a.index - 1)
             else:
                 index[name] = ("vehicles", (a.car - 1) * n_out + col[a.variable])
         return SignalBoard({"bridge": self.br_out, "vehicles": self.veh_out,
@@ -189,7 +192,7 @@ class CosimSystem:
         fronts = self.layout.car_fronts(grid.x_start)
         self.veh_in[:] = 0.0
         if initial_motion is not None:
-            self._veh_in_by_field[:] = initial_motion.reshape(9, self.n_cars, 4)
+            self._veh_in_by_field[:] = initial_motion.reshape(9, self.n_cars, N_WHEELSETS)
         for i, v in enumerate(self.vehicles):
             params = dict(self.study.train.cars[i])
             params.update(speed=grid.speed, x0=float(fronts[i]))
@@ -201,14 +204,14 @@ class CosimSystem:
             v.get(self.veh_mass_ports[i])
             v.get(self.veh_out_ports[i])
         nw = self.n_wheelsets
-        self.br_mass[0, :nw] = self.veh_mass[:, 0:4].reshape(-1)
-        self.br_mass[1, :nw] = self.veh_mass[:, 4:8].reshape(-1)
+        self.br_mass[0, :nw] = self.veh_mass[:, :N_WHEELSETS].reshape(-1)
+        self.br_mass[1, :nw] = self.veh_mass[:, N_WHEELSETS:2 * N_WHEELSETS].reshape(-1)
         self.br_mass[:, nw:] = 0.0
         m, j = self.br_mass[0, :nw], self.br_mass[1, :nw]
         self._signed_inertia[:] = (m, -m, -j)
         self.bridge.set(self.br_mass_port)
-        study_m = np.repeat([c["m_w"] for c in self.study.train.cars], 4)
-        study_j = np.repeat([c["J_wx"] for c in self.study.train.cars], 4)
+        study_m = np.repeat([c["m_w"] for c in self.study.train.cars], N_WHEELSETS)
+        study_j = np.repeat([c["J_wx"] for c in self.study.train.cars], N_WHEELSETS)
         if not (np.array_equal(self.br_mass[0, :nw], study_m)
                 and np.array_equal(self.br_mass[1, :nw], study_j)):
             raise ValueError("the vehicles report wheelset m/J that differ from the study's "
@@ -218,7 +221,7 @@ class CosimSystem:
         if not np.allclose(reported, expected, rtol=0.0, atol=1e-9 * (1 + np.abs(expected).max())):
             k = int(np.argmax(np.abs(reported - expected)))
             raise ValueError(
-                f"car{k // 4 + 1} reports wheelset[{k % 4 + 1}].x = {reported[k]} m at t = 0, "
+                f"car{k // N_WHEELSETS + 1} reports wheelset[{k % N_WHEELSETS + 1}].x = {reported[k]} m at t = 0, "
                 f"the master's train layout expects {expected[k]} m: the vehicle geometry and "
                 "orchestrator/coupling/layout.py disagree")
 
@@ -272,11 +275,11 @@ class CosimSystem:
 
     def vehicle_positions(self) -> np.ndarray:
         """Wheelset positions the vehicles report, by contact, shape (n_wheelsets,) (a copy)."""
-        return self.veh_out[:, _X_COL:_X_COL + 4].reshape(-1).copy()
+        return self.veh_out[:, _X_COL:_X_COL + N_WHEELSETS].reshape(-1).copy()
 
     def vehicle_loads(self, out: np.ndarray) -> None:
         """``Fy_s, Mx_s, Fz_s`` of every wheelset into ``out``, shape (3, n_wheelsets)."""
-        out.reshape(3, self.n_cars, 4)[:] = self._veh_loads
+        out.reshape(3, self.n_cars, N_WHEELSETS)[:] = self._veh_loads
 
     def update_wheel_loads(self, irregularity_motion: np.ndarray | None) -> None:
         """Total wheel forces on the rail at the step end, wheelset inertia included.
@@ -332,7 +335,7 @@ class CosimSystem:
 
     def set_vehicle_inputs(self, motion: np.ndarray, send: bool = True) -> None:
         """Wheelset motion ``(9, n_wheelsets)`` into the vehicle input block (and the FMUs)."""
-        self._veh_in_by_field[:] = motion.reshape(9, self.n_cars, 4)
+        self._veh_in_by_field[:] = motion.reshape(9, self.n_cars, N_WHEELSETS)
         if send:
             self.send_vehicle_inputs()
 
@@ -460,8 +463,8 @@ class CosimEngine(Engine):
         system = self.system
         cars = self.study.train.cars
         interface = WheelRailInterface(self.layout, self.grid, irregularity,
-                                       np.repeat([c["m_w"] for c in cars], 4),
-                                       np.repeat([c["J_wx"] for c in cars], 4))
+                                       np.repeat([c["m_w"] for c in cars], N_WHEELSETS),
+                                       np.repeat([c["J_wx"] for c in cars], N_WHEELSETS))
         system.initialize(self.grid, None if interface.motion is None else interface.motion[0])
         recorder = Recorder(self.channels)
         algorithm = make_algorithm(
