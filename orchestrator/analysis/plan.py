@@ -43,6 +43,7 @@ __all__ = [
     "DEFAULT_CHANNELS",
     "DEFAULT_INDEX_CHANNELS",
     "DEFAULT_POINTS",
+    "DEFAULT_SAMPLES",
     "EXTREME_ESTIMATORS",
     "KEEP_ALL_UP_TO",
     "KEEP_BEYOND",
@@ -68,6 +69,9 @@ DEFAULT_INDEX_CHANNELS: tuple[str, ...] = (
 
 #: Representative points of a PDEM study on a point set other than ``theta`` (the paper's 300).
 DEFAULT_POINTS = 300
+
+#: Samples of a Monte Carlo study by default.
+DEFAULT_SAMPLES = 5000
 
 #: Values of :attr:`StochasticSettings.extreme`.
 EXTREME_ESTIMATORS = ("auto", "samples", "gaussian")

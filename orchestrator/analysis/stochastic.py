@@ -55,7 +55,7 @@ from pdem.study import WorkerPool
 
 from ..config.study import Study
 from .model import BatchedTrainBridgeModel, TrainBridgeFactory, TrainBridgeModel
-from .plan import DEFAULT_CHANNELS, DEFAULT_INDEX_CHANNELS, EXTREME_ESTIMATORS, \
+from .plan import DEFAULT_CHANNELS, DEFAULT_INDEX_CHANNELS, DEFAULT_SAMPLES, EXTREME_ESTIMATORS, \
     StochasticPlan, StochasticSettings, check_figure_folder, default_keep_samples, plan_mcs, \
     plan_pdem
 from .running import StochasticOutcome, run_plan
@@ -136,7 +136,7 @@ def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
                     overwrite=overwrite, progress=progress, pool=pool)
 
 
-def run_mcs(study: Study, *, out: str | Path, n_samples: int = 5000, seed: int = 0,
+def run_mcs(study: Study, *, out: str | Path, n_samples: int = DEFAULT_SAMPLES, seed: int = 0,
             engine: str | None = None, workers: int = 1, scheduler: Any = None,
             figures: str | Path | None = None, settings: StochasticSettings | None = None,
             overwrite: bool = False, progress: bool = True,

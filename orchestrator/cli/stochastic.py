@@ -7,7 +7,8 @@ import json
 import os
 from pathlib import Path
 
-from ..analysis.stochastic import EXTREME_ESTIMATORS
+from ..analysis.plan import DEFAULT_CHANNELS, DEFAULT_POINTS, DEFAULT_SAMPLES, \
+    EXTREME_ESTIMATORS, KEEP_ALL_UP_TO, KEEP_BEYOND, MAX_BATCH, StochasticSettings
 from ..config.study import IRREGULARITY_CASES
 from ..engines.registry import ENGINES
 from .main import InputError, _Formatter, add_study_arguments, study_from_args
@@ -29,8 +30,6 @@ def _study(args):
 
 
 def _settings(args):
-    from ..analysis.stochastic import StochasticSettings
-
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
         if args.channels else StochasticSettings.channels
     extra = {k: getattr(args, k) for k in ("keep_samples", "extreme", "closure_paths")
@@ -200,17 +199,14 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
     p.add_argument("--channels", default=None, metavar="LIST",
                    help="comma-separated channel names or patterns treated as random "
-                        "(default: bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,"
-                        "car1.body.z and car 1's running-safety and comfort indices "
-                        "car1.wheelset*.Q_over_P,car1.wheelset*.unloading,"
-                        "car1.wheelset*.lateral_force,car1.body.sperling_z,"
-                        "car1.body.sperling_y,car1.body.comfort)")
-    p.add_argument("--grid", type=int, default=201, metavar="N",
+                        f"(default: {','.join(StochasticSettings.channels)})")
+    p.add_argument("--grid", type=int, default=StochasticSettings.n_grid, metavar="N",
                    help="GPDEE grid nodes per channel (also the extreme-value grid)")
-    p.add_argument("--pdf-every", type=int, default=10, metavar="K",
+    p.add_argument("--pdf-every", type=int, default=StochasticSettings.pdf_every, metavar="K",
                    help="store the density at every K-th time step (solved at every step)")
     p.add_argument("--batch-size", type=int, default=None, metavar="N",
-                   help="samples per task (default: 1 for cosim, up to 50 for monolithic)")
+                   help="samples per task (default: 1 for an engine that runs one sample at a "
+                        f"time, up to {MAX_BATCH} for one that integrates samples together)")
     p.add_argument("--precision", type=int, choices=[32, 64], default=None, metavar="BITS",
                    help="bits of the stored sample histories, 32 or 64 (default: the study's "
                         "output.precision, 32); statistics are accumulated in float64 either way")
@@ -242,7 +238,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                "--out cluster.h5")
     _add_run_arguments(p)
     p.add_argument("--points", type=int, default=None, metavar="N",
-                   help="number of representative points (default: 300; theta: 2 N_total + 1)")
+                   help=f"number of representative points (default: {DEFAULT_POINTS}; theta: "
+                        "2 N_total + 1)")
     p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
                    help="point set (default: gp, the paper's, for representation = 'shf'; "
                         "theta, the random-function points, for 'random-function')")
@@ -254,7 +251,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "exact for a linear model); auto: the closure for the random-function "
                         "representation (default)")
     p.add_argument("--closure-paths", type=int, default=None, metavar="N",
-                   help="Gaussian paths of the closure (default 20000)")
+                   help=f"Gaussian paths of the closure (default "
+                        f"{StochasticSettings.closure_paths})")
     p.set_defaults(func=_cmd_pdem)
 
     p = sub.add_parser(
@@ -270,10 +268,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                "  trainbridge mcs --samples 20000 --keep-samples 1000 --engine monolithic "
                "--out mcs20k.h5")
     _add_run_arguments(p)
-    p.add_argument("--samples", type=int, default=5000, metavar="N", help="number of samples")
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
+                   help="number of samples")
     p.add_argument("--keep-samples", type=int, default=None, metavar="K",
                    help="store the histories of the first K samples only (default: all up to "
-                        "5000, else 1000); moments, maxima and histograms use every sample")
+                        f"{KEEP_ALL_UP_TO}, else {KEEP_BEYOND}); moments, maxima and histograms "
+                        "use every sample")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
     p.set_defaults(func=_cmd_mcs)
 
@@ -301,7 +301,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=None, metavar="S", help="time step [s]")
     p.add_argument("--channels", default=None, metavar="LIST",
                    help="comma-separated channel names or patterns (default: "
-                        "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,car1.body.z)")
+                        f"{','.join(DEFAULT_CHANNELS)})")
     p.add_argument("--out", required=True, metavar="FILE.h5",
                    help="result file (an earlier PEM result there is replaced)")
     p.add_argument("--overwrite", action="store_true",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..analysis.plan import DEFAULT_POINTS
 from ..engines.registry import ENGINES
 from .main import InputError, _Formatter, add_study_arguments, study_from_args
 from .stochastic import add_executor_arguments
@@ -79,7 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated irregularity cases")
     p.add_argument("--points", type=int, default=None, metavar="N",
                    help="representative points per study (default: 2 N_total + 1 Θ points for "
-                        "the random-function representation, 300 for shf)")
+                        f"the random-function representation, {DEFAULT_POINTS} for shf)")
     p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
                    help="point set (default: theta for random-function, gp, the paper's, for "
                         "shf)")

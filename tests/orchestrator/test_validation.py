@@ -137,3 +137,23 @@ def test_the_cli_helpers_name_parameters_and_the_command_names_flags(tmp_path, c
     err = capsys.readouterr().err
     assert code == 2 and "--native the native C vehicle is FMI 2.0 only" in err and "--fmi 2" in err
     assert not (tmp_path / "b").exists()
+
+
+def test_the_cli_defaults_are_the_library_defaults():
+    """``trainbridge pdem`` / ``mcs`` with no option build exactly the library's default
+    settings and sample count (the parser reads them from the library)."""
+    import inspect
+
+    from orchestrator.analysis.plan import StochasticSettings
+    from orchestrator.analysis.stochastic import run_mcs
+    from orchestrator.cli.main import build_parser
+    from orchestrator.cli.stochastic import _settings
+
+    parser = build_parser()
+    for command in ("pdem", "mcs"):
+        args = parser.parse_args([command, "--out", "x.h5"])
+        assert _settings(args) == StochasticSettings(), command
+    args = parser.parse_args(["mcs", "--out", "x.h5"])
+    defaults = inspect.signature(run_mcs).parameters
+    assert args.samples == defaults["n_samples"].default
+    assert args.seed == defaults["seed"].default
