@@ -17,7 +17,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmus.build import build_all, fmi3_adapter_source
+from fmus.build import fmi3_adapter_source
 from orchestrator.cli.main import main
 
 from .test_fmu_tier import harmonic_input, in_process_vehicle
@@ -30,13 +30,6 @@ def fmu3_dir(tmp_path_factory):
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         assert main(["build", "--fmi", "3", "--out", str(out)]) == 0
-    return out
-
-
-@pytest.fixture(scope="module")
-def fmu2_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus2")
-    build_all(out)
     return out
 
 
@@ -71,8 +64,8 @@ def test_fmi3_fmu_passes_fmpy_validation(fmu3_dir, name):
 
 
 @pytest.mark.parametrize("name", ["Vehicle.fmu", "Bridge.fmu"])
-def test_fmi3_variables_equal_the_fmi2_ones(fmu2_dir, fmu3_dir, name):
-    v2 = _fmi2_variables(_root(fmu2_dir / name))
+def test_fmi3_variables_equal_the_fmi2_ones(fmu_dir, fmu3_dir, name):
+    v2 = _fmi2_variables(_root(fmu_dir / name))
     v3 = _fmi3_variables(_root(fmu3_dir / name))
     assert list(v3) == list(v2)
     for var in v2:
@@ -158,7 +151,7 @@ def test_fmi3_vehicle_simulate_fmu_equals_in_process_slave(fmu3_dir):
     assert np.ptp(res["wheelset[1].Fz"]) > 100.0 and np.ptp(res["body.ayaw"]) > 1e-4
 
 
-def test_fmi3_bridge_moving_load_equals_the_fmi2_fmu(fmu2_dir, fmu3_dir):
+def test_fmi3_bridge_moving_load_equals_the_fmi2_fmu(fmu_dir, fmu3_dir):
     # a 100 kN load crossing span 1 at 60 m/s, through simulate_fmu in both FMI versions: the same
     # kernel behind either adapter gives the same numbers, bit for bit. (Against the in-process
     # slave both FMUs differ by 6e-12 of peak here, the FMI 2 one as much as the FMI 3 one: the
@@ -172,7 +165,7 @@ def test_fmi3_bridge_moving_load_equals_the_fmi2_fmu(fmu2_dir, fmu3_dir):
     runs = [simulate_fmu(str(d / "Bridge.fmu"), start_time=0, stop_time=stop, step_size=h,
                          output_interval=h, input=signal, output=outputs,
                          start_values={"n_modes": 0})  # full FE: the Integer path
-            for d in (fmu2_dir, fmu3_dir)]
+            for d in (fmu_dir, fmu3_dir)]
     assert len(runs[1]) == len(runs[0]) > 700
     for name in outputs:
         np.testing.assert_array_equal(runs[1][name], runs[0][name], err_msg=name)

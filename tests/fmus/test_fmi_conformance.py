@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.build import build_all
 
 # SI base-unit exponents (kg, m, s, rad) of every unit the FMUs use, written out independently of
 # fmus/slave_support.py (BIPM SI brochure, 9th ed., Table 4: N = kg m s^-2, Pa = N/m^2).
@@ -34,13 +33,6 @@ SI = {
 }
 
 
-@pytest.fixture(scope="module")
-def fmus_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
-    return out
-
-
 def description(fmu):
     with zipfile.ZipFile(fmu) as z:
         return ET.fromstring(z.read("modelDescription.xml"))
@@ -52,8 +44,8 @@ def variables(root):
 
 
 @pytest.mark.parametrize("name", ["Vehicle.fmu", "Bridge.fmu"])
-def test_every_real_variable_has_an_si_unit(fmus_dir, name):
-    root = description(fmus_dir / name)
+def test_every_real_variable_has_an_si_unit(fmu_dir, name):
+    root = description(fmu_dir / name)
     units = {}
     for unit in root.find("UnitDefinitions"):
         base = unit.find("BaseUnit")
@@ -75,10 +67,10 @@ def test_every_real_variable_has_an_si_unit(fmus_dir, name):
     assert reals > 100
 
 
-def test_display_units_for_deflections_and_wheel_loads(fmus_dir):
+def test_display_units_for_deflections_and_wheel_loads(fmu_dir):
     for name, mm, kn in (("Vehicle.fmu", "body.z", "wheelset[1].Fz"),
                          ("Bridge.fmu", "span[1].mid.z", "contact[1].Fz")):
-        root = description(fmus_dir / name)
+        root = description(fmu_dir / name)
         factors = {(u.get("name"), d.get("name")): float(d.get("factor"))
                    for u in root.find("UnitDefinitions") for d in u.findall("DisplayUnit")}
         assert factors[("m", "mm")] == 1000.0 and factors[("N", "kN")] == 1e-3
@@ -87,8 +79,8 @@ def test_display_units_for_deflections_and_wheel_loads(fmus_dir):
         assert var[kn][1][0].get("displayUnit") == "kN"
 
 
-def test_vehicle_outputs_are_calculated_initial_unknowns_without_feedthrough(fmus_dir):
-    root = description(fmus_dir / "Vehicle.fmu")
+def test_vehicle_outputs_are_calculated_initial_unknowns_without_feedthrough(fmu_dir):
+    root = description(fmu_dir / "Vehicle.fmu")
     var = variables(root)
     outputs = {i for i, v in var.values() if v.get("causality") == "output"}
     assert len(outputs) == 66
@@ -104,8 +96,8 @@ def test_vehicle_outputs_are_calculated_initial_unknowns_without_feedthrough(fmu
     assert initial == sorted(outputs)  # ascending, exactly the calculated outputs (§2.2.8)
 
 
-def test_bridge_structure_integers_and_feedthrough(fmus_dir):
-    root = description(fmus_dir / "Bridge.fmu")
+def test_bridge_structure_integers_and_feedthrough(fmu_dir):
+    root = description(fmu_dir / "Bridge.fmu")
     var = variables(root)
     for name, default in (("n_spans", 3), ("n_elements", 20), ("n_modes", 32)):
         typed = var[name][1][0]
@@ -121,8 +113,8 @@ def test_bridge_structure_integers_and_feedthrough(fmus_dir):
 
 
 @pytest.mark.parametrize("name", ["Vehicle.fmu", "Bridge.fmu"])
-def test_default_experiment_step_is_the_studies_step(fmus_dir, name):
-    exp = description(fmus_dir / name).find("DefaultExperiment")
+def test_default_experiment_step_is_the_studies_step(fmu_dir, name):
+    exp = description(fmu_dir / name).find("DefaultExperiment")
     assert float(exp.get("stepSize")) == 1e-3 and float(exp.get("startTime")) == 0.0
 
 
@@ -178,7 +170,7 @@ def drive(fmu, calls, tmp_path):
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def test_vehicle_errors_are_fmi2error_naming_the_cause_and_never_crash(fmus_dir, tmp_path):
+def test_vehicle_errors_are_fmi2error_naming_the_cause_and_never_crash(fmu_dir, tmp_path):
     init = [["fmi2SetupExperiment"], ["fmi2EnterInitializationMode"]]
     calls = (
         [["fmi2DoStep", 0.0, 1e-3]]                                   # before initialisation
@@ -215,14 +207,14 @@ def test_vehicle_errors_are_fmi2error_naming_the_cause_and_never_crash(fmus_dir,
         (ERROR, "fmi2DoStep is not allowed in the terminated state"),
         (ERROR, "fmi2Terminate is not allowed in the terminated state"),
     ]
-    result = drive(fmus_dir / "Vehicle.fmu", calls, tmp_path)
+    result = drive(fmu_dir / "Vehicle.fmu", calls, tmp_path)
     assert len(result) == len(expected)
     for (call, status, text), (want, fragment) in zip(result, expected):
         assert status == want, (call, status, text)
         assert fragment in text, (call, text)
 
 
-def test_bridge_integer_parameters_and_errors(fmus_dir, tmp_path):
+def test_bridge_integer_parameters_and_errors(fmu_dir, tmp_path):
     calls = [["fmi2SetupExperiment"], ["fmi2EnterInitializationMode"],
              ["fmi2SetReal", ["n_spans"], [2.0]],
              ["fmi2SetInteger", ["n_modes"], [-1]], ["fmi2ExitInitializationMode"],
@@ -233,7 +225,7 @@ def test_bridge_integer_parameters_and_errors(fmus_dir, tmp_path):
              ["fmi2SetReal", ["contact[3].Fz"], [float("inf")]],
              ["fmi2DoStep", 0.0, 1e-3], ["fmi2Terminate"]]
     expected = [OK, OK, ERROR, OK, ERROR, OK, OK, OK, OK, OK, ERROR, ERROR, OK, OK]
-    result = drive(fmus_dir / "Bridge.fmu", calls, tmp_path)
+    result = drive(fmu_dir / "Bridge.fmu", calls, tmp_path)
     assert [r[1] for r in result] == expected, result
     assert "n_spans is an Integer variable, not Real" in result[2][2]
     assert "n_modes must be" in result[4][2]
@@ -241,7 +233,7 @@ def test_bridge_integer_parameters_and_errors(fmus_dir, tmp_path):
     assert "contact[3].Fz must be finite, got inf" in result[11][2]
 
 
-def test_fmu_starts_from_the_start_values_of_its_own_description(fmus_dir, tmp_path):
+def test_fmu_starts_from_the_start_values_of_its_own_description(fmu_dir, tmp_path):
     """An FMU copy whose description says speed = 40 m/s runs at 40 m/s in a host that sets no
     start value (FMI 2.0 §2.2.7: the start value is the FMU's initial value)."""
     from fmpy import simulate_fmu
@@ -249,7 +241,7 @@ def test_fmu_starts_from_the_start_values_of_its_own_description(fmus_dir, tmp_p
     from orchestrator.fmi.ssp import fmu_with_start_values
 
     copy = tmp_path / "Vehicle.fmu"
-    copy.write_bytes(fmu_with_start_values(fmus_dir / "Vehicle.fmu", {"speed": 40.0, "x0": 5.0}))
+    copy.write_bytes(fmu_with_start_values(fmu_dir / "Vehicle.fmu", {"speed": 40.0, "x0": 5.0}))
     res = simulate_fmu(str(copy), stop_time=0.1, step_size=1e-3, output=["wheelset[1].x"])
     front_offset = (24.775 - 17.375 - 2.5) / 2  # Table 2 trailer: (L_c - 2s - 2d)/2
     assert res["wheelset[1].x"][-1] == pytest.approx(5.0 + 40.0 * 0.1 - front_offset, abs=1e-9)
@@ -266,14 +258,14 @@ def _ecos(tmp_path):
     return ecos
 
 
-def test_non_python_host_without_ld_preload(fmus_dir, tmp_path):
+def test_non_python_host_without_ld_preload(fmu_dir, tmp_path):
     """ecos (C++) runs the FMU with no LD_PRELOAD: the FMU's guard loads libpython itself."""
     import sysconfig
 
     env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
     env["PYTHONPATH"] = sysconfig.get_paths()["purelib"]
     fmu = tmp_path / "Vehicle.fmu"
-    shutil.copy2(fmus_dir / "Vehicle.fmu", fmu)
+    shutil.copy2(fmu_dir / "Vehicle.fmu", fmu)
     done = subprocess.run([str(_ecos(tmp_path)), "simulate", "--path", str(fmu), "--stepSize",
                            "0.001", "--stopTime", "0.05"], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=300)
@@ -281,7 +273,7 @@ def test_non_python_host_without_ld_preload(fmus_dir, tmp_path):
     assert (tmp_path / "Vehicle.csv").is_file()
 
 
-def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
+def test_missing_libpython_is_an_error_message_not_a_crash(fmu_dir, tmp_path):
     """A guard that finds no libpython (built with only missing ones to try) fails
     fmi2Instantiate with a message saying what to do; the non-Python host is not crashed."""
     from fmus.build import HERE
@@ -292,7 +284,7 @@ def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
                     '-DTB_LIBPYTHON_SONAME="libpython-not-installed.so"',
                     "-o", str(guard), str(HERE / "fmi2_guard.c"), "-ldl"], check=True)
     fmu = tmp_path / "Vehicle.fmu"
-    with zipfile.ZipFile(fmus_dir / "Vehicle.fmu") as src, zipfile.ZipFile(fmu, "w") as dst:
+    with zipfile.ZipFile(fmu_dir / "Vehicle.fmu") as src, zipfile.ZipFile(fmu, "w") as dst:
         for item in src.infolist():
             if item.filename != "binaries/linux64/Vehicle.so":
                 dst.writestr(item, src.read(item))
@@ -310,7 +302,7 @@ def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["Vehicle", "Bridge"])
-def test_missing_numpy_is_named_in_the_hosts_log(fmus_dir, tmp_path, name):
+def test_missing_numpy_is_named_in_the_hosts_log(fmu_dir, tmp_path, name):
     """A host Python without NumPy: fmi2Instantiate fails and the log names NumPy, the FMUs' one
     dependency (FMPy itself needs NumPy, so the module is blocked after FMPy has loaded)."""
     script = textwrap.dedent(f"""
@@ -319,7 +311,7 @@ def test_missing_numpy_is_named_in_the_hosts_log(fmus_dir, tmp_path, name):
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
                                fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                calloc, free)
-        fmu = {str(fmus_dir / f'{name}.fmu')!r}
+        fmu = {str(fmu_dir / f'{name}.fmu')!r}
         md = read_model_description(fmu)
         unzipped = extract(fmu)
         sys.modules["numpy"] = None   # from here on, this interpreter has no NumPy
@@ -395,7 +387,7 @@ _RUN_BOTH = textwrap.dedent("""
 """)
 
 
-def test_both_fmus_run_in_a_host_python_without_scipy(fmus_dir, tmp_path):
+def test_both_fmus_run_in_a_host_python_without_scipy(fmu_dir, tmp_path):
     """Both FMUs need NumPy only: with SciPy blocked from import (a ``sys.meta_path`` finder in
     ``sitecustomize``), a run of each gives the same numbers as in a Python with SciPy."""
     blocker = tmp_path / "no_scipy"
@@ -407,8 +399,8 @@ def test_both_fmus_run_in_a_host_python_without_scipy(fmus_dir, tmp_path):
         if extra:
             env["PYTHONPATH"] = os.pathsep.join(p for p in (extra, env.get("PYTHONPATH")) if p)
         out = tmp_path / f"{label}.npz"
-        done = subprocess.run([sys.executable, "-c", _RUN_BOTH, str(fmus_dir / "Vehicle.fmu"),
-                               str(fmus_dir / "Bridge.fmu"), str(out)], cwd=tmp_path, env=env,
+        done = subprocess.run([sys.executable, "-c", _RUN_BOTH, str(fmu_dir / "Vehicle.fmu"),
+                               str(fmu_dir / "Bridge.fmu"), str(out)], cwd=tmp_path, env=env,
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, f"{label}: {done.stderr[-3000:]}"
         with np.load(out) as data:

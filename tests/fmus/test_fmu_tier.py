@@ -21,7 +21,6 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmus.build import build_all
 
 G = 9.81
 
@@ -29,20 +28,13 @@ TRAILER_STATIC_LOAD = G * (44000 / 4 + 2400 / 2 + 2400)  # g(M_c/4 + M_t/2 + m_w
 
 
 @pytest.fixture(scope="module")
-def fmus_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
-    return out
+def vehicle_fmu(fmu_dir):
+    return fmu_dir / "Vehicle.fmu"
 
 
 @pytest.fixture(scope="module")
-def vehicle_fmu(fmus_dir):
-    return fmus_dir / "Vehicle.fmu"
-
-
-@pytest.fixture(scope="module")
-def bridge_fmu(fmus_dir):
-    return fmus_dir / "Bridge.fmu"
+def bridge_fmu(fmu_dir):
+    return fmu_dir / "Bridge.fmu"
 
 
 def variables(fmu):
@@ -51,8 +43,8 @@ def variables(fmu):
 
 
 @pytest.mark.parametrize("name", ["Vehicle.fmu", "Bridge.fmu"])
-def test_fmu_passes_fmpy_validation(fmus_dir, name):
-    problems = validate_fmu(str(fmus_dir / name))
+def test_fmu_passes_fmpy_validation(fmu_dir, name):
+    problems = validate_fmu(str(fmu_dir / name))
     assert problems == []
 
 
@@ -217,16 +209,16 @@ def test_nan_input_gives_fmi_error_naming_it(vehicle_fmu):
     assert any("wheelset[2].z" in m for m in messages), messages
 
 
-def test_fmus_are_self_contained(fmus_dir, tmp_path):
+def test_fmus_are_self_contained(fmu_dir, tmp_path):
     """Run both FMUs where the project cannot be imported (its packages blocked in sys.modules)."""
     script = textwrap.dedent(f"""
         import sys
         for name in ("fmus", "orchestrator", "pdem"):
             sys.modules[name] = None   # any import of the project now fails
         from fmpy import simulate_fmu
-        r = simulate_fmu({str(fmus_dir / 'Vehicle.fmu')!r}, stop_time=0.01, step_size=1e-3,
+        r = simulate_fmu({str(fmu_dir / 'Vehicle.fmu')!r}, stop_time=0.01, step_size=1e-3,
                          output=["wheelset[1].Fz"])
-        b = simulate_fmu({str(fmus_dir / 'Bridge.fmu')!r}, stop_time=0.01, step_size=1e-3,
+        b = simulate_fmu({str(fmu_dir / 'Bridge.fmu')!r}, stop_time=0.01, step_size=1e-3,
                          start_values={{"contact[1].x": 16.0, "contact[1].Fz": 1e5}},
                          output=["span[1].mid.z"])
         print(r["wheelset[1].Fz"][-1], b["span[1].mid.z"][-1], flush=True)
@@ -239,11 +231,11 @@ def test_fmus_are_self_contained(fmus_dir, tmp_path):
     assert z < 0.0
 
 
-def test_two_fmus_bundle_private_packages(fmus_dir):
+def test_two_fmus_bundle_private_packages(fmu_dir):
     from fmus.build import HERE
 
     for name, lib in (("Vehicle.fmu", "tb_vehicle_lib"), ("Bridge.fmu", "tb_bridge_lib")):
-        with zipfile.ZipFile(fmus_dir / name) as z:
+        with zipfile.ZipFile(fmu_dir / name) as z:
             names = z.namelist()
         assert f"resources/{lib}/newmark.py" in names
         assert not any(n.startswith("resources/fmus/") for n in names)

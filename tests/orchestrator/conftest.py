@@ -1,35 +1,11 @@
-"""Shared fixtures: FMUs built once per test session into a temporary folder, short studies."""
+"""Shared fixtures of the orchestrator tests: short studies (the FMUs are ``tests/conftest.py``'s)."""
 
 import pytest
-
-from fmus.build import build_all
 
 #: One car, no run-in, a short tail: a train passage of about 2 s (2000 steps of 1 ms).
 SHORT = {"train.cars": ["trailer"], "run.run_in": 0.0, "run.tail": 0.1,
          "track.irregularity": "none",
          "output.channels": ["bridge.span*.mid.*", "car1.body.*", "car1.wheelset*.*"]}
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
-    return out
-
-
-@pytest.fixture(scope="session")
-def native_fmu_dir(tmp_path_factory, fmu_dir):
-    """``fmu_dir``'s two FMUs and ``VehicleNative.fmu`` compiled from its ``Vehicle.fmu`` (needs
-    CMake and a C compiler: callers mark themselves with ``fmus.native.compiler_available``)."""
-    import shutil
-
-    from fmus.native import build_native_vehicle
-
-    out = tmp_path_factory.mktemp("fmus_with_native")
-    for name in ("Vehicle.fmu", "Bridge.fmu"):
-        shutil.copy2(fmu_dir / name, out / name)
-    build_native_vehicle(out, out / "Vehicle.fmu")
-    return out
 
 
 #: The default study (the paper's 8-car ICE-3 at 240 km/h over three spans), smooth rail: the
@@ -77,3 +53,11 @@ dt = 0.002
 run_in = 0.0
 tail = 0.2
 """
+
+
+@pytest.fixture(scope="module")
+def study_file(tmp_path_factory):
+    """``TINY`` written to a study file, once per test module."""
+    path = tmp_path_factory.mktemp("study") / "tiny.toml"
+    path.write_text(TINY)
+    return path

@@ -26,7 +26,6 @@ import pytest
 from orchestrator.analysis import running, stochastic
 from orchestrator.cli.main import main
 
-from .test_stochastic import TINY
 
 distributed = pytest.importorskip("distributed")
 
@@ -80,13 +79,6 @@ class Cluster:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=20)
-
-
-@pytest.fixture(scope="module")
-def study_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("study") / "tiny.toml"
-    path.write_text(TINY)
-    return path
 
 
 def args(study_file, fmu_dir, out, n, *where):

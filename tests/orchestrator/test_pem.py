@@ -20,7 +20,7 @@ import pytest
 from orchestrator.cli.main import main
 from orchestrator.analysis.stochastic import DEFAULT_CHANNELS
 
-from .test_stochastic import TINY
+from .conftest import TINY
 
 RF = TINY.replace('representation = "shf"\n', 'representation = "random-function"\n'
                   "wavenumbers = 12\n")

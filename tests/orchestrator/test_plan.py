@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 import orchestrator.config.study as study_module
-import pdem.gpdee
 import track.irregularity
 import track.random_function
 from orchestrator.analysis import plan as plan_module

@@ -35,18 +35,10 @@ from orchestrator.io import results
 from orchestrator.analysis import running, stochastic
 from orchestrator.cli.main import main
 
-from .conftest import TINY
 
 
 N = 8
 CHANNELS = "bridge.span1.mid.az,car1.body.az"
-
-
-@pytest.fixture(scope="module")
-def study_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("study") / "tiny.toml"
-    path.write_text(TINY)
-    return path
 
 
 def pdem_args(study_file, out, *extra):

@@ -23,17 +23,9 @@ from orchestrator.analysis import statistics, stochastic
 from orchestrator.cli.main import main
 from orchestrator.io.results import channel_digest
 
-from .conftest import TINY
 
 
 N = 24
-
-
-@pytest.fixture(scope="module")
-def study_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("study") / "tiny.toml"
-    path.write_text(TINY)
-    return path
 
 
 def pdem_args(study_file, out, *extra):

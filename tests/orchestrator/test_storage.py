@@ -14,17 +14,10 @@ import pytest
 from orchestrator.analysis import plan, stochastic
 from orchestrator.cli.main import main
 
-from .test_stochastic import TINY
+from .conftest import TINY
 
 N = 24
 U32 = 2.0 ** -24
-
-
-@pytest.fixture(scope="module")
-def study_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("study") / "tiny.toml"
-    path.write_text(TINY)
-    return path
 
 
 def run(study_file, method, out, *extra):
