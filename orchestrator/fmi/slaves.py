@@ -326,25 +326,35 @@ class Slave:
 
     # -- state (rollback) ---------------------------------------------------------------------
 
+    #: The FMI state calls of this version: (FMI function, FMPy method) for get, set and free,
+    #: and the capability flag that allows them. One implementation below serves both versions.
+    _STATE_CALLS = (("fmi2GetFMUstate", "getFMUstate"), ("fmi2SetFMUstate", "setFMUstate"),
+                    ("fmi2FreeFMUstate", "freeFMUstate"))
+    _STATE_FLAG = "canGetAndSetFMUstate"
+
     def save_state(self):
-        """``fmi2GetFMUstate``: a handle to the current state (freed by :meth:`free_states`)."""
+        """``fmi2GetFMUstate`` (``fmi3GetFMUState``): a handle to the current state (freed by
+        :meth:`free_states`)."""
+        call, method = self._STATE_CALLS[0]
         if not self.archive.can_get_set_state:
-            raise FmiError(self.name, self.time, "fmi2GetFMUstate",
-                           "the FMU cannot save its state (canGetAndSetFMUstate is false)")
-        state = self._guard("fmi2GetFMUstate", self._fmu.getFMUstate)
+            raise FmiError(self.name, self.time, call,
+                           f"the FMU cannot save its state ({self._STATE_FLAG} is false)")
+        state = self._guard(call, getattr(self._fmu, method))
         self._states.append(state)
         return state
 
     def restore_state(self, state, time: float) -> None:
-        """``fmi2SetFMUstate``: roll back to ``state`` (taken at ``time``)."""
-        self._guard("fmi2SetFMUstate", self._fmu.setFMUstate, state)
+        """``fmi2SetFMUstate`` (``fmi3SetFMUState``): roll back to ``state`` (taken at ``time``)."""
+        call, method = self._STATE_CALLS[1]
+        self._guard(call, getattr(self._fmu, method), state)
         self.time = time
 
     def free_states(self) -> None:
-        """``fmi2FreeFMUstate`` on every saved state."""
+        """``fmi2FreeFMUstate`` (``fmi3FreeFMUState``) on every saved state."""
+        call, method = self._STATE_CALLS[2]
         while self._states:
             state = self._states.pop()
-            self._guard("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
+            self._guard(call, getattr(self._fmu, method), state)
 
 
 class Slave3(Slave):
@@ -434,22 +444,6 @@ class Slave3(Slave):
         self._check(self._do_step3(self.component, t, h, not rollback_possible,
                                    *self._flag_refs), "fmi3DoStep")
 
-    def save_state(self):
-        """``fmi3GetFMUState``: a handle to the current state (freed by :meth:`free_states`)."""
-        if not self.archive.can_get_set_state:
-            raise FmiError(self.name, self.time, "fmi3GetFMUState",
-                           "the FMU cannot save its state (canGetAndSetFMUState is false)")
-        state = self._guard("fmi3GetFMUState", self._fmu.getFMUState)
-        self._states.append(state)
-        return state
-
-    def restore_state(self, state, time: float) -> None:
-        """``fmi3SetFMUState``: roll back to ``state`` (taken at ``time``)."""
-        self._guard("fmi3SetFMUState", self._fmu.setFMUState, state)
-        self.time = time
-
-    def free_states(self) -> None:
-        """``fmi3FreeFMUState`` on every saved state."""
-        while self._states:
-            state = self._states.pop()
-            self._guard("fmi3FreeFMUState", self._fmu.freeFMUState, state)
+    _STATE_CALLS = (("fmi3GetFMUState", "getFMUState"), ("fmi3SetFMUState", "setFMUState"),
+                    ("fmi3FreeFMUState", "freeFMUState"))
+    _STATE_FLAG = "canGetAndSetFMUState"
