@@ -180,7 +180,7 @@ def gpdee_fraction(fmu_dir=None, n_points: int = 300, n_runs: int = 3) -> dict:
     return {
         "gpdee_fraction": t_gpdee / runs,
         "gpdee_fraction_method": (
-            f"GPDEE of {_STOCHASTIC_CHANNEL} (201 nodes, superbee, {grid.n_points} steps, up to "
+            f"GPDEE of {_STOCHASTIC_CHANNEL} (201 nodes, superbee, {grid.n_instants} steps, up to "
             f"{int(dens.substeps.max())} sub-steps/step) on {n_points} monolithic-engine "
             f"samples: {t_gpdee:.1f} s; deterministic runs: cosim per-run time {per_run:.2f} s "
             f"measured on {n_runs} runs after a warm-up, extrapolated x {n_points} = "

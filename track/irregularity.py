@@ -216,7 +216,7 @@ class TrackIrregularity(ABC):
         """
 
     def evaluate_moving(self, x0: ArrayLike, dx: float,
-                        n_points: int) -> tuple[NDArray, NDArray, NDArray]:
+                        n_instants: int) -> tuple[NDArray, NDArray, NDArray]:
         """The same as ``evaluate`` at points moving uniformly: ``x[n, j] = x0[j] + n·dx``.
 
         A train at constant speed sees its wheelsets at exactly these positions
@@ -228,15 +228,15 @@ class TrackIrregularity(ABC):
             Positions at ``n = 0`` [m].
         dx : float
             Advance per step [m].
-        n_points : int
-            Number of steps ``n = 0..n_points-1``.
+        n_instants : int
+            Number of steps ``n = 0..n_instants-1``.
 
         Returns
         -------
-        r, dr_dx, d2r_dx2 : ndarray, shape (3, n_points, n_positions)
+        r, dr_dx, d2r_dx2 : ndarray, shape (3, n_instants, n_positions)
         """
         x0 = np.asarray(x0, dtype=float).reshape(-1)
-        return self.evaluate(x0[None, :] + dx * np.arange(n_points)[:, None])
+        return self.evaluate(x0[None, :] + dx * np.arange(n_instants)[:, None])
 
 
 class SmoothRail(TrackIrregularity):
@@ -318,27 +318,27 @@ class HarmonicIrregularity(TrackIrregularity):
         return out[0].reshape(shape), out[1].reshape(shape), out[2].reshape(shape)
 
     def evaluate_moving(self, x0: ArrayLike, dx: float,
-                        n_points: int) -> tuple[NDArray, NDArray, NDArray]:
+                        n_instants: int) -> tuple[NDArray, NDArray, NDArray]:
         """``evaluate`` at ``x[n, j] = x0[j] + n·dx``, without a cosine per (n, j, component).
 
         ``Σ_i A_i e^{i(Ω_i (x0_j + n dx) + φ_i)} = Σ_i P[n, i] Q[i, j]`` with
         ``P[n, i] = e^{i Ω_i n dx}`` and ``Q[i, j] = A_i e^{i(Ω_i x0_j + φ_i)}``: one complex matrix
-        product per field (and its derivatives, ``iΩ Q`` and ``−Ω² Q``), ``n_points·N`` complex
-        exponentials instead of ``2·n_points·n_positions·N`` trigonometric calls — about ten times
+        product per field (and its derivatives, ``iΩ Q`` and ``−Ω² Q``), ``n_instants·N`` complex
+        exponentials instead of ``2·n_instants·n_positions·N`` trigonometric calls — about ten times
         faster for 32 wheelsets. The result equals :meth:`evaluate` to round-off (the phase
         ``Ω n dx`` stays below ~10⁴ rad over a run, so its rounding is ~10⁻¹² rad).
         """
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         m = x0.size
-        n_points = int(n_points)
-        out = np.zeros((3, 3, n_points, m))  # (derivative order, field, step, position)
-        steps = np.arange(n_points) * float(dx)
+        n_instants = int(n_instants)
+        out = np.zeros((3, 3, n_instants, m))  # (derivative order, field, step, position)
+        steps = np.arange(n_instants) * float(dx)
         chunk = max(1, _CHUNK_ELEMENTS // max(self.omegas.shape[1], 1))
         for f in self._active:
             om, a, ph = self.omegas[f], self.amplitudes[f], self.phases[f]
             q = (a * np.exp(1j * ph))[:, None] * np.exp(1j * np.multiply.outer(om, x0))
             qs = np.concatenate([q, (1j * om)[:, None] * q, (-om * om)[:, None] * q], axis=1)
-            for start in range(0, n_points, chunk):
+            for start in range(0, n_instants, chunk):
                 p = np.exp(1j * np.multiply.outer(steps[start:start + chunk], om))
                 z = (p @ qs).real.reshape(-1, 3, m)
                 out[:, f, start:start + chunk] = z.transpose(1, 0, 2)

@@ -227,7 +227,7 @@ class SpanModes:
 class ContactRows(NamedTuple):
     """Rows mapping the generalized coordinates to the wheelset motion at contacts.
 
-    Each field has shape ``(n_points, n_dof)``: ``y_w = y @ q``, ``θ_w = roll @ q``,
+    Each field has shape ``(n_positions, n_dof)``: ``y_w = y @ q``, ``θ_w = roll @ q``,
     ``z_w = z @ q``; their transposes spread ``Fy``, ``Mx`` and ``−Fz`` onto the coordinates.
     """
 
@@ -441,14 +441,14 @@ class BridgeKernel:
 
         Parameters
         ----------
-        x : array_like, shape (n_points,)
+        x : array_like, shape (n_positions,)
             Positions from the bridge start [m]; outside ``[0, n_spans·span_length]`` the rows
             are zero (rigid ground).
 
         Returns
         -------
         ContactRows
-            ``y, roll, z``, each shape ``(n_points, n_dof)``.
+            ``y, roll, z``, each shape ``(n_positions, n_dof)``.
         """
         x = np.atleast_1d(np.asarray(x, dtype=float))
         span, elem, xi = self._locate(x)

@@ -5,14 +5,14 @@ A study whose step count, sample count or grid would exhaust the machine is refu
 of failing with a ``MemoryError`` minutes later or taking the machine down. The estimates count
 the arrays that grow with the study (docs/results.md, "Limits"):
 
-* one deterministic run: the recorded channels ``(n_channels, n_points)`` plus the irregularity
+* one deterministic run: the recorded channels ``(n_channels, n_instants)`` plus the irregularity
   at the contacts (3 fields × value, slope, curvature × n_wheelsets per point), float64;
 * a task of ``batch`` samples holds ``batch`` such runs (the monolithic engine integrates them
   together);
 * the point set, ``(n_samples, n_dim)``, built twice over while it is generated;
-* the statistics of one channel: its samples ``(n_samples, n_points)`` four times over (samples,
-  centred samples, rates, and the solver's copy) plus the density ``(n_points, n_grid)`` twice;
-* the result file: ``n_samples × n_points × n_channels`` float64 on disk.
+* the statistics of one channel: its samples ``(n_samples, n_instants)`` four times over (samples,
+  centred samples, rates, and the solver's copy) plus the density ``(n_instants, n_grid)`` twice;
+* the result file: ``n_samples × n_instants × n_channels`` float64 on disk.
 
 Time is estimated from the per-step costs measured by ``benchmarks/bench.py`` and only reported.
 """
@@ -71,7 +71,7 @@ class Estimate:
 
     Attributes
     ----------
-    n_points : int
+    n_instants : int
         Instants of the time grid.
     memory : int
         Peak memory [bytes].
@@ -83,7 +83,7 @@ class Estimate:
         Computing time on one core [s] (a rough figure).
     """
 
-    n_points: int
+    n_instants: int
     memory: int
     run_memory: int
     disk: int
@@ -94,7 +94,7 @@ class Estimate:
         minutes = self.seconds / 60
         when = f"{self.seconds:.0f} s" if minutes < 2 else (
             f"{minutes:.0f} min" if minutes < 120 else f"{minutes / 60:.1f} h")
-        return (f"{self.n_points - 1:,} steps, {self.memory / _GIB:.3g} GiB memory, "
+        return (f"{self.n_instants - 1:,} steps, {self.memory / _GIB:.3g} GiB memory, "
                 f"{self.disk / _GIB:.3g} GiB on disk, about {when} on one core")
 
 
@@ -129,23 +129,23 @@ def estimate(study: Study, *, n_samples: int = 1, n_dim: int = 0,
     -------
     Estimate
     """
-    n_points = time_grid(study).n_points
+    n_instants = time_grid(study).n_instants
     recorded = len(study.output.select(list(channel_catalogue(study.train.n_cars,
                                                               study.bridge.n_spans))))
     stored = recorded if n_channels is None else int(n_channels)
-    per_run = 8 * n_points * (recorded + 9 * study.train.n_wheelsets)
+    per_run = 8 * n_instants * (recorded + 9 * study.train.n_wheelsets)
     run_memory = per_run * max(1, int(batch))
     kept = n_samples if kept is None else int(kept)
     # points and probabilities, the maxima of every sample, one run (batch) of histories
     memory = run_memory + 2 * 8 * n_samples * n_dim + 8 * n_samples * stored
     if n_samples > 1 and n_grid:  # the GPDEE reads one channel's histories of every sample
-        memory = max(memory, 4 * 8 * n_samples * n_points + 2 * 8 * n_points * n_grid)
-    disk = value_bytes * kept * n_points * stored + 8 * n_samples * stored  # uncompressed
+        memory = max(memory, 4 * 8 * n_samples * n_instants + 2 * 8 * n_instants * n_grid)
+    disk = value_bytes * kept * n_instants * stored + 8 * n_samples * stored  # uncompressed
     step = engine_class(engine or study.engine.name).step_seconds(study)
-    seconds = n_samples * n_points * step
+    seconds = n_samples * n_instants * step
     if n_grid:
-        seconds += n_samples * n_points * stored * GPDEE_SAMPLE_STEP_S
-    return Estimate(n_points=n_points, memory=int(memory), run_memory=int(run_memory),
+        seconds += n_samples * n_instants * stored * GPDEE_SAMPLE_STEP_S
+    return Estimate(n_instants=n_instants, memory=int(memory), run_memory=int(run_memory),
                     disk=int(disk), seconds=seconds)
 
 
@@ -174,8 +174,8 @@ def check_budget(est: Estimate, *, steps: str, samples: str | None = None,
     """
     by_samples = samples is not None and est.memory - est.run_memory > est.run_memory
     setting = samples if by_samples else steps
-    if est.n_points - 1 > MAX_STEPS:
-        raise StudyError(steps, f"gives a time grid of {est.n_points - 1:,} steps, more than "
+    if est.n_instants - 1 > MAX_STEPS:
+        raise StudyError(steps, f"gives a time grid of {est.n_instants - 1:,} steps, more than "
                                   f"the limit of {MAX_STEPS:,} ({est.describe()}); check "
                                   "run.dt, track.wavelength_min and train.speed_kmh")
     avail = available_memory()

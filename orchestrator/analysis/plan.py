@@ -502,7 +502,7 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     index_channels = tuple(c for c in names if indices.is_index(c))
     needed = tuple(c for c in names if c in densities or (
         method == "pdem" and settings.extreme == "gaussian" and c not in index_channels))
-    held = len(needed) * n * est.n_points * (study.output.precision // 8)
+    held = len(needed) * n * est.n_instants * (study.output.precision // 8)
     in_memory = needed if est.memory + held <= MEMORY_FRACTION * available_memory() else ()
     return StochasticPlan(
         method=method, study=study, engine=engine, engine_cls=cls, settings=settings,

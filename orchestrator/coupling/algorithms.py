@@ -104,7 +104,7 @@ class CouplingAlgorithm(ABC):
         self.system.check_finite(0.0)
         board = self.system.board
         for obs in self.observers:
-            obs.on_start(board, self.grid.n_points)
+            obs.on_start(board, self.grid.n_instants)
         self._started = True
 
     def step(self) -> None:

@@ -2,7 +2,7 @@
 
 Everything that depends only on the train's position is computed once per run, before the first
 step: the contact positions of every step and, for every contact and step, the irregularity ``r``,
-``v r'`` and ``v² r''`` (one ``evaluate(x)`` on the ``(n_points, n_contacts)`` position array).
+``v r'`` and ``v² r''`` (one ``evaluate(x)`` on the ``(n_instants, n_contacts)`` position array).
 
 Signs (docs/design.md): the wheelset follows the rail, ``u_w = u_deck + r``,
 ``u̇_w = u̇_deck + v r'``, ``ü_w = ü_deck + v² r''`` (deck rates at the contact point, no convective
@@ -131,12 +131,12 @@ class WheelRailInterface:
 
     Attributes
     ----------
-    positions : ndarray, shape (n_points, n_contacts)
+    positions : ndarray, shape (n_instants, n_contacts)
         Contact positions ``x`` at every ``t_n`` [m].
-    motion : ndarray, shape (n_points, 9, n_contacts) or None
+    motion : ndarray, shape (n_instants, 9, n_contacts) or None
         Irregularity added to the wheelset motion: ``r`` (rows 0–2), ``v r'`` (3–5),
         ``v² r''`` (6–8); ``None`` on a smooth rail.
-    loads : ndarray, shape (n_points, 3, n_contacts) or None
+    loads : ndarray, shape (n_instants, 3, n_contacts) or None
         Irregularity inertia added to the loads handed to the bridge (``Fy, Mx, Fz``).
     """
 
@@ -158,7 +158,7 @@ class WheelRailInterface:
             # the wheelsets move uniformly, x = x0 + n v h: one complex product per field instead
             # of a cosine per (step, contact, component), as in the monolithic engine
             r, r1, r2 = irregularity.evaluate_moving(grid.x_start - layout.contact_offsets,
-                                                     grid.speed * grid.h, grid.n_points)
+                                                     grid.speed * grid.h, grid.n_instants)
         else:
             r, r1, r2 = irregularity.evaluate(self.positions)
         expected = (3, *self.positions.shape)
@@ -169,14 +169,14 @@ class WheelRailInterface:
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"irregularity.evaluate returned non-finite {name}")
         v = grid.speed
-        motion = np.empty((grid.n_points, 9, n_c))
+        motion = np.empty((grid.n_instants, 9, n_c))
         motion[:, 0:3] = np.moveaxis(r, 0, 1)
         motion[:, 3:6] = v * np.moveaxis(r1, 0, 1)
         motion[:, 6:9] = (v * v) * np.moveaxis(r2, 0, 1)
         self.motion = motion
-        loads = np.empty((grid.n_points, 3, n_c))
+        loads = np.empty((grid.n_instants, 3, n_c))
         loads[:, 0] = -m * motion[:, 6]
         loads[:, 1] = -j * motion[:, 7]
         loads[:, 2] = m * motion[:, 8]
         self.loads = loads
-        logger.debug("irregularity precomputed for %d steps x %d contacts", grid.n_points, n_c)
+        logger.debug("irregularity precomputed for %d steps x %d contacts", grid.n_instants, n_c)

@@ -125,7 +125,7 @@ class TimeGrid:
     speed: float
 
     @property
-    def n_points(self) -> int:
+    def n_instants(self) -> int:
         """Number of recorded instants, ``n_steps + 1`` (the results' time axis)."""
         return self.n_steps + 1
 
@@ -135,12 +135,12 @@ class TimeGrid:
 
     @property
     def times(self) -> np.ndarray:
-        """``t_n`` for ``n = 0..n_steps``, shape (n_points,)."""
-        return np.arange(self.n_points) * self.h
+        """``t_n`` for ``n = 0..n_steps``, shape (n_instants,)."""
+        return np.arange(self.n_instants) * self.h
 
     @property
     def front_positions(self) -> np.ndarray:
-        """Train-front position at every ``t_n``, shape (n_points,) [m]."""
+        """Train-front position at every ``t_n``, shape (n_instants,) [m]."""
         return self.x_start + self.speed * self.times
 
 

@@ -142,7 +142,7 @@ class SignalBoard:
 class Observer:
     """Base class: notified by a coupling algorithm; override what you need."""
 
-    def on_start(self, board: SignalBoard, n_points: int) -> None:
+    def on_start(self, board: SignalBoard, n_instants: int) -> None:
         """Called once before step 1, with the values at ``t_0`` already in ``board``."""
 
     def on_step(self, n: int) -> None:
@@ -162,7 +162,7 @@ class Recorder(Observer):
 
     Attributes
     ----------
-    data : ndarray, shape (n_channels, n_points)
+    data : ndarray, shape (n_channels, n_instants)
         The recorded histories, row ``j`` for ``channels[j]``.
     """
 
@@ -173,11 +173,11 @@ class Recorder(Observer):
         self.data = np.zeros((0, 0))
         self._plan: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
-    def on_start(self, board: SignalBoard, n_points: int) -> None:
+    def on_start(self, board: SignalBoard, n_instants: int) -> None:
         missing = [c for c in self.channels if c not in board.index]
         if missing:
             raise KeyError(f"channels not provided by this system: {missing}")
-        self.data = np.zeros((n_points, len(self.channels)))
+        self.data = np.zeros((n_instants, len(self.channels)))
         self._plan = []
         for block in sorted({board.index[c][0] for c in self.channels}):
             rows = [j for j, c in enumerate(self.channels) if board.index[c][0] == block]
@@ -193,5 +193,5 @@ class Recorder(Observer):
 
     @property
     def histories(self) -> np.ndarray:
-        """Recorded histories, shape (n_channels, n_points)."""
+        """Recorded histories, shape (n_channels, n_instants)."""
         return self.data.T

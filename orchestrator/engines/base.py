@@ -97,7 +97,7 @@ class Engine(ABC):
 
     def run_batch(self, irregularities: Sequence, progress: Progress | None = None,
                   channels: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-        """Many samples: dict channel name → ndarray, shape (n_samples, n_points).
+        """Many samples: dict channel name → ndarray, shape (n_samples, n_instants).
 
         Parameters
         ----------

@@ -62,9 +62,9 @@ _SIGMA = np.tile([1.0, 1.0, -1.0], 4)
 class _Recording:
     """Where each selected channel comes from, and the arrays it is written into."""
 
-    def __init__(self, channels, catalogue, n_points, n_batch):
+    def __init__(self, channels, catalogue, n_instants, n_batch):
         self.names = list(channels)
-        self.data = np.zeros((len(self.names), n_points, n_batch))
+        self.data = np.zeros((len(self.names), n_instants, n_batch))
         self.bridge, self.vehicle, self.forces = [], [], []
         dof = {name: j for j, name in enumerate(DOF_NAMES)}
         for row, name in enumerate(self.names):
@@ -87,7 +87,7 @@ class MonolithicEngine(Engine):
     study : Study
     batch_size : int
         Largest number of samples integrated together by :meth:`run_batch` (memory bound:
-        about ``8 · n_channels · n_points · batch_size`` bytes of recordings).
+        about ``8 · n_channels · n_instants · batch_size`` bytes of recordings).
     chunk_steps : int
         Time steps of irregularity precomputed at once per sample.
     """
@@ -208,14 +208,14 @@ class MonolithicEngine(Engine):
 
         Returns
         -------
-        dict of str to ndarray, each shape (n_samples, n_points)
+        dict of str to ndarray, each shape (n_samples, n_instants)
         """
         channels = list(self.channels if channels is None else channels)
         unknown = [c for c in channels if c not in self.catalogue]
         if unknown:
             raise ValueError(f"unknown channel {unknown[0]!r}")
         irregularities = list(irregularities)
-        out = {name: np.empty((len(irregularities), self.grid.n_points)) for name in channels}
+        out = {name: np.empty((len(irregularities), self.grid.n_instants)) for name in channels}
         for start in range(0, len(irregularities), self.batch_size):
             part = irregularities[start:start + self.batch_size]
             offset = start * self.grid.n_steps
@@ -263,7 +263,7 @@ class MonolithicEngine(Engine):
         grid = self.grid
         n_batch = len(irregularities)
         nc, nb = self.n_cars, self.n_b
-        rec = _Recording(channels, self.catalogue, grid.n_points, n_batch)
+        rec = _Recording(channels, self.catalogue, grid.n_instants, n_batch)
         x = np.zeros((nc, 15, n_batch))
         xd = np.zeros_like(x)
         xa = np.zeros_like(x)
@@ -273,7 +273,7 @@ class MonolithicEngine(Engine):
         positions = self.layout.contact_positions(grid.front_positions)
 
         chunk = self._block_steps(n_batch)
-        block = self._irregularity_block(irregularities, 0, min(chunk, grid.n_points))
+        block = self._irregularity_block(irregularities, 0, min(chunk, grid.n_instants))
         block_start = 0
 
         def at(k):
@@ -298,7 +298,7 @@ class MonolithicEngine(Engine):
             if k - block_start >= block.shape[1]:
                 block_start = k
                 block = self._irregularity_block(
-                    irregularities, k, min(k + chunk, grid.n_points))
+                    irregularities, k, min(k + chunk, grid.n_instants))
             irr = at(k)
             r, vr1, v2r2 = irr[0], irr[1], irr[2]
             R = self._rows(positions[k])

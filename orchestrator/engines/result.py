@@ -15,11 +15,11 @@ class RunResult:
 
     Parameters
     ----------
-    time : ndarray, shape (n_points,)
+    time : ndarray, shape (n_instants,)
         ``t_n = n h`` [s].
-    front_position : ndarray, shape (n_points,)
+    front_position : ndarray, shape (n_instants,)
         Train-front position ``x`` at ``t_n`` [m] (``x = 0`` is the first abutment).
-    channels : dict of str to ndarray, each shape (n_points,)
+    channels : dict of str to ndarray, each shape (n_instants,)
         Channel name → history.
     units, descriptions : dict of str to str
         Channel name → SI unit, description.

@@ -1,8 +1,8 @@
 """HDF5 result files, exactly as ``docs/interfaces.md`` lays them out.
 
 Root attributes: ``study`` (the study as TOML text), ``version``, ``engine``, ``coupling``,
-``wall_time`` [s]. Datasets: ``time`` ``(n_points,)`` [s], ``front_position`` ``(n_points,)`` [m],
-``channels/<name>/samples`` ``(n_samples, n_points)`` with group attributes ``unit`` and
+``wall_time`` [s]. Datasets: ``time`` ``(n_instants,)`` [s], ``front_position`` ``(n_instants,)`` [m],
+``channels/<name>/samples`` ``(n_samples, n_instants)`` with group attributes ``unit`` and
 ``description``; for PDEM and MCS also ``points`` ``(n_samples, n_dim)``, ``probabilities``
 ``(n_samples,)``, ``channels/<name>/mean|std`` and (PDEM) ``pdf`` ``(n_times, n_grid)``,
 ``pdf_grid``, ``pdf_time``.
@@ -15,7 +15,7 @@ when written.
 Storage at scale: the histories are stored in float32 by default (``precision=64`` keeps
 float64), chunked one sample per chunk and compressed with HDF5's standard gzip filter behind the
 byte shuffle (readable by any HDF5 tool, MATLAB included). ``keep_samples=K`` stores the histories
-of the first ``K`` samples only (``channels/<name>/samples`` is then ``(K, n_points)``); the
+of the first ``K`` samples only (``channels/<name>/samples`` is then ``(K, n_instants)``); the
 statistics of every sample are accumulated by the caller (:mod:`pdem.streaming`) and written with
 :meth:`ResultWriter.store`.
 """
@@ -67,7 +67,7 @@ class ResultWriter:
     study_toml : str
         The study as TOML text (root attribute ``study``); a resumed file must hold the same.
     engine, coupling : str
-    time, front_position : ndarray, shape (n_points,)
+    time, front_position : ndarray, shape (n_instants,)
     channels : mapping of str to (str, str)
         Channel name → (unit, description).
     n_samples : int
@@ -110,13 +110,13 @@ class ResultWriter:
         time = np.asarray(time, dtype=float)
         front_position = np.asarray(front_position, dtype=float)
         if time.ndim != 1 or front_position.shape != time.shape:
-            raise ValueError(f"time and front_position must have one equal shape (n_points,), "
+            raise ValueError(f"time and front_position must have one equal shape (n_instants,), "
                              f"got {time.shape} and {front_position.shape}")
         if not channels:
             raise ValueError("channels must name at least one channel")
         self.path = Path(path)
         self.n_samples = int(n_samples)
-        self.n_points = time.size
+        self.n_instants = time.size
         self.channels = tuple(channels)
         self._t_open = _time.perf_counter()
         if self.path.exists() and resume:
@@ -146,9 +146,9 @@ class ResultWriter:
             g = grp.create_group(name)
             g.attrs["unit"] = unit
             g.attrs["description"] = description
-            g.create_dataset("samples", shape=(keep, self.n_points),
+            g.create_dataset("samples", shape=(keep, self.n_instants),
                              dtype="f4" if precision == 32 else "f8", fillvalue=np.nan,
-                             chunks=(1, self.n_points) if keep else None,
+                             chunks=(1, self.n_instants) if keep else None,
                              compression="gzip" if keep else None, shuffle=bool(keep),
                              fletcher32=bool(keep))
         f.close()
@@ -198,7 +198,7 @@ class ResultWriter:
         index : int
             ``0 <= index < n_samples``; beyond ``keep_samples`` the histories are checked but
             not stored.
-        channels : mapping of str to ndarray, each shape (n_points,)
+        channels : mapping of str to ndarray, each shape (n_instants,)
             Must hold every channel of the file.
         mark_done : bool
             Mark it done and flush; ``False`` leaves that to :meth:`mark_done` (a caller that
@@ -211,9 +211,9 @@ class ResultWriter:
             raise KeyError(f"sample {index} lacks channels {missing}")
         for name in self.channels:
             values = np.asarray(channels[name], dtype=float)
-            if values.shape != (self.n_points,):
+            if values.shape != (self.n_instants,):
                 raise ValueError(f"channel {name}: shape {values.shape}, expected "
-                                 f"({self.n_points},)")
+                                 f"({self.n_instants},)")
             if index < self.keep_samples:
                 self._file[f"channels/{name}/samples"][index] = values
         if mark_done:
@@ -637,7 +637,7 @@ def read_result(path: str | Path, channels: Sequence[str] | None = None) -> dict
     -------
     dict
         ``attrs`` (root attributes), ``time``, ``front_position``, ``channels`` (name → samples
-        ``(n_samples, n_points)``), ``units``, ``descriptions``, ``done`` ``(n_samples,)``.
+        ``(n_samples, n_instants)``), ``units``, ``descriptions``, ``done`` ``(n_samples,)``.
     """
     import h5py
 

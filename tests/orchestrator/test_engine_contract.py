@@ -192,7 +192,7 @@ def test_the_cosim_system_declares_what_the_algorithms_use():
 
     class Interface:
         motion = loads = None
-        positions = np.zeros((grid.n_points, 4))
+        positions = np.zeros((grid.n_instants, 4))
 
     Interface.grid = grid
 

@@ -43,8 +43,8 @@ def test_time_grid_integer_steps_and_extent():
     # leaves x = 96 m after (96 + 195.75 + 40) / (240 / 3.6) = 4.97625 s; plus the 1 s tail:
     # 5976.25 steps of 1 ms -> 5977 steps.
     assert grid.x_start == -40.0
-    assert grid.n_steps == 5977 and grid.n_points == 5978
-    n = np.arange(grid.n_points)
+    assert grid.n_steps == 5977 and grid.n_instants == 5978
+    n = np.arange(grid.n_instants)
     assert np.array_equal(grid.times, n * 1e-3)  # t_n = n h exactly, never accumulated
     assert grid.t(4000) == 4000 * 1e-3
     np.testing.assert_allclose(grid.front_positions, -40.0 + (240 / 3.6) * n * 1e-3, rtol=0,

@@ -69,7 +69,7 @@ def test_rigid_bridge_gives_the_vehicle_alone_on_the_rail():
     car.reset(*wheel_motion(0))
     body_az = [car.acceleration[DOF_NAMES.index("body.z")]]
     fz = [car.wheel_forces()[0][2]]
-    for n in range(1, grid.n_points):
+    for n in range(1, grid.n_instants):
         car.step(*wheel_motion(n))
         body_az.append(car.acceleration[DOF_NAMES.index("body.z")])
         fz.append(car.wheel_forces()[0][2])
@@ -100,7 +100,7 @@ def test_smooth_rail_deflection_against_moving_forces():
     positions = layout.contact_positions(grid.front_positions)
     zero = np.zeros(layout.n_contacts)
     z = [0.0]
-    for n in range(1, grid.n_points):
+    for n in range(1, grid.n_instants):
         bridge.set_contacts(positions[n])
         bridge.step(zero, zero, loads, zero, zero)
         z.append(bridge.monitors()[0, 0])
