@@ -366,7 +366,7 @@ def solve(
 
 @dataclass(frozen=True)
 class ExtremeValueResult:
-    """Distribution of the extreme value over the passage.
+    """Distribution of the extreme value over the time of a run.
 
     Attributes
     ----------
@@ -421,7 +421,7 @@ def extreme_value(
     Parameters
     ----------
     maxima : array_like, shape (n_points,)
-        ``W_max(θ_q)``, e.g. the largest |response| over the passage of each run.
+        ``W_max(θ_q)``, e.g. the largest |response| over the time of each run.
     probabilities : array_like, shape (n_points,)
     limit : float, optional
         Threshold for ``P(W > limit)``.

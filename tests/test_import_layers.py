@@ -64,3 +64,17 @@ def test_a_planted_import_inside_a_function_breaks_a_contract(tmp_path, module, 
     assert run.returncode == 1, run.stdout + run.stderr
     assert f"{broken} BROKEN" in run.stdout, run.stdout
     assert "4 kept, 1 broken" in run.stdout, run.stdout
+
+
+def test_importing_pdem_sets_no_environment():
+    """``pdem`` is a library: importing it (every module) leaves the BLAS threading to the
+    application (``orchestrator`` sets ``OPENBLAS_NUM_THREADS``)."""
+    code = ("import os, pdem, pdem.extremes, pdem.gpdee, pdem.points, pdem.streaming, "
+            "pdem.study; print('OPENBLAS_NUM_THREADS' in os.environ); "
+            "import orchestrator; print(os.environ.get('OPENBLAS_NUM_THREADS'))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    env["PYTHONPATH"] = str(ROOT)
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["False", "1"]
