@@ -13,8 +13,9 @@ For each stochastic channel of a result file (layout: :mod:`orchestrator.analysi
   peak (the train not yet on the span) or below one grid cell, have no standardised density
   and are left blank.
   The density is the GPDEE's where the file holds one; for a channel without (the running-safety
-  and comfort indices by default) it is the probability-weighted Gaussian kernel density of the
-  stored samples, or an MCS file's histogram, and the panel titles say which. A channel with no
+  and comfort indices by default) it is an MCS file's histogram of every sample, or the
+  probability-weighted Gaussian kernel density of a PDEM file's samples, and panel (a) says
+  which. A channel with no
   density at all gets ``<channel>_moments.png`` with (c) and (d) only;
 * ``<channel>_pdf_slices.png`` — like Fig. 8: the density at chosen instants, with the weighted
   kernel density of the samples and, when an MCS file is given, its histogram at the same
@@ -182,8 +183,9 @@ def _columns(path: Path, dataset: str, steps: list[int]) -> np.ndarray:
 
 
 def _density_source(data: dict, ch: dict) -> dict | None:
-    """The density a channel's figures show: the GPDEE's, else the weighted kernel density of
-    the stored samples (a PDEM file keeps them all), else an MCS histogram; ``None`` if none.
+    """The density a channel's figures show: the GPDEE's, else an MCS file's histogram (of
+    every sample), else the weighted kernel density of the stored samples (a PDEM file keeps
+    them all); ``None`` if none.
 
     Returns
     -------
@@ -194,6 +196,11 @@ def _density_source(data: dict, ch: dict) -> dict | None:
     if "pdf" in ch:
         return {"grid": ch["pdf_grid"], "pdf": ch["pdf"], "time": ch["pdf_time"],
                 "front": ch["pdf_front_position"], "label": "GPDEE"}
+    if "hist" in ch:  # an MCS: the histogram of every sample, not only of the kept ones
+        edges = ch["hist_edges"]
+        return {"grid": 0.5 * (edges[:-1] + edges[1:]), "pdf": ch["hist"],
+                "time": ch["hist_time"], "front": ch["hist_front_position"],
+                "label": "MCS histogram"}
     probabilities = data["probabilities"]
     n_kept = ch["n_kept"]
     if ch["samples"] is not None and probabilities is not None \
@@ -209,11 +216,6 @@ def _density_source(data: dict, ch: dict) -> dict | None:
         return {"grid": grid, "pdf": pdf, "time": data["time"][steps],
                 "front": data["front"][steps],
                 "label": f"weighted KDE of the {n_kept} samples"}
-    if "hist" in ch:
-        edges = ch["hist_edges"]
-        return {"grid": 0.5 * (edges[:-1] + edges[1:]), "pdf": ch["hist"],
-                "time": ch["hist_time"], "front": ch["hist_front_position"],
-                "label": "MCS histogram"}
     return None
 
 
