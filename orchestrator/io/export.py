@@ -2,21 +2,32 @@
 
 What is exported, for each selected channel (``fnmatch`` patterns over the file's channels):
 
-* the time histories of every sample, with ``time`` [s] and ``front_position`` [m];
+* the time histories of every sample, with ``time`` [s] and ``front_position`` [m] — of a
+  single run always, of a PDEM or MCS study only when asked (``samples=True``, ``--samples``):
+  as CSV they are about :data:`CSV_BYTES_PER_VALUE` bytes a value, 35 MB a channel of the
+  paper's case, and the statistics below are what a report needs;
 * the moments ``mean`` and ``std`` (PDEM and MCS files);
 * the GPDEE density at chosen train-front positions (PDEM files with a density), read at the
   stored instant nearest to each position;
 * the extreme-value table: each limit with ``P(W > limit)`` from the extreme-value density and
   from the samples, and the extreme value's density and distribution.
 
+Units: SI everywhere, as in the result file (a CSV holds the values the HDF5 file holds, to the
+last digit; the figures' mm and kN are a display choice). Every numeric CSV column names its unit
+in its header, ``name [unit]``: ``time [s]``, ``car1.body.az_mean [m/s^2]``, a density
+``[1/m]``, a dimensionless quantity ``[1]``; in ``extremes.csv``, where each row is another
+channel, ``[unit]`` refers to the row's ``unit`` column.
+
 CSV (:func:`export_csv`) writes one directory: ``<channel>_samples.csv`` (columns ``time``,
 ``front_position``, ``sample_0`` …), ``moments.csv`` (``time``, ``front_position``,
 ``<channel>_mean``, ``<channel>_std`` …), ``<channel>_pdf.csv`` (``<channel>`` grid, then one
 column per position), ``<channel>_extreme.csv`` (``grid``, ``pdf``, ``cdf``) and
 ``extremes.csv`` (one row per channel and limit). MAT (:func:`export_mat`, ``scipy.io.savemat``)
-writes one file with the variables ``time``, ``front_position``, ``study`` (TOML text) and a
-struct ``channels`` with one field per channel (dots replaced by underscores; its ``name``
-field holds the original name).
+writes one file with the variables ``time``, ``front_position``, ``study`` (TOML text),
+``units`` (a struct: the unit of ``time`` and ``front_position``) and a struct ``channels`` with
+one field per channel (dots replaced by underscores; its ``name`` field holds the original name,
+``unit`` the channel's unit and ``units`` a struct with the unit of each of its fields, the
+``extreme`` struct's included).
 """
 
 from __future__ import annotations
@@ -33,7 +44,59 @@ from ..errors import StudyError
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["read_export", "export_csv", "export_mat", "result_info", "mat_name", "slice_positions"]
+__all__ = ["read_export", "export_csv", "export_mat", "result_info", "mat_name", "slice_positions",
+           "samples_by_default", "samples_size", "inverse_unit", "CSV_BYTES_PER_VALUE"]
+
+#: Bytes per value of a sample history as CSV (Python's shortest round-trip repr of a float32
+#: history widened to float64, with its comma): measured 19.5 on the paper's case, 35 MB for
+#: one channel of 301 samples × 5977 steps.
+CSV_BYTES_PER_VALUE = 19.5
+
+
+def inverse_unit(unit: str) -> str:
+    """The unit of a density of a quantity in ``unit``: ``m`` → ``1/m``, ``m/s^2`` →
+    ``1/(m/s^2)``, ``1`` → ``1``."""
+    if unit in ("1", ""):
+        return "1"
+    return f"1/{unit}" if all(c not in unit for c in "/* ") else f"1/({unit})"
+
+
+def _h(label: str, unit: str) -> str:
+    return f"{label} [{unit or '1'}]"
+
+
+def samples_by_default(path: str | Path) -> bool:
+    """Whether an export writes the sample histories unless told: yes for a single run (its
+    history is the result), no for PDEM, MCS and PEM files."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return str(f.attrs.get("method", "run")) == "run"
+
+
+def samples_size(path: str | Path, channels: Sequence[str] | None = None) -> tuple[int, float]:
+    """Number of stored history values of the selected channels and their estimated CSV size
+    [bytes] (:data:`CSV_BYTES_PER_VALUE`)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        names = _select(list(f["channels"]), channels, path)
+        n = sum(int(np.prod(f[f"channels/{c}/samples"].shape)) for c in names
+                if "samples" in f[f"channels/{c}"])
+    return n, n * CSV_BYTES_PER_VALUE
+
+
+def _select(available: list[str], channels: Sequence[str] | None, path) -> list[str]:
+    if channels is None:
+        return available
+    names: list[str] = []
+    for pattern in channels:
+        hits = [n for n in available if fnmatchcase(n, pattern)]
+        if not hits:
+            raise StudyError("channels", f"{pattern!r} matches no channel of {path} "
+                                         f"(it has {', '.join(available[:4])}, ...)")
+        names += [n for n in hits if n not in names]
+    return names
 
 
 def mat_name(channel: str) -> str:
@@ -55,7 +118,7 @@ def slice_positions(front: np.ndarray, n: int = 4,
 
 
 def read_export(path: str | Path, channels: Sequence[str] | None = None,
-                positions: Sequence[float] | None = None) -> dict:
+                positions: Sequence[float] | None = None, samples: bool = True) -> dict:
     """Everything :func:`export_csv` and :func:`export_mat` write, read from a result file.
 
     Parameters
@@ -67,6 +130,8 @@ def read_export(path: str | Path, channels: Sequence[str] | None = None,
     positions : sequence of float, optional
         Train-front positions [m] of the exported densities (default: the figures'
         :func:`slice_positions`).
+    samples : bool
+        Read the sample histories (else ``samples`` is absent).
 
     Returns
     -------
@@ -85,17 +150,7 @@ def read_export(path: str | Path, channels: Sequence[str] | None = None,
     import h5py
 
     with h5py.File(path, "r") as f:
-        available = list(f["channels"])
-        if channels is None:
-            names = available
-        else:
-            names = []
-            for pattern in channels:
-                hits = [n for n in available if fnmatchcase(n, pattern)]
-                if not hits:
-                    raise StudyError("channels", f"{pattern!r} matches no channel of {path} "
-                                                 f"(it has {', '.join(available[:4])}, ...)")
-                names += [n for n in hits if n not in names]
+        names = _select(list(f["channels"]), channels, path)
         front = f["front_position"][()]
         out = {"time": f["time"][()], "front_position": front,
                "study": str(f.attrs.get("study", "")),
@@ -112,8 +167,9 @@ def read_export(path: str | Path, channels: Sequence[str] | None = None,
         for name in names:
             g = f[f"channels/{name}"]
             ch: dict = {"unit": str(g.attrs.get("unit", "")),
-                        "description": str(g.attrs.get("description", "")),
-                        "samples": g["samples"][()]}
+                        "description": str(g.attrs.get("description", ""))}
+            if samples and "samples" in g:
+                ch["samples"] = g["samples"][()]
             for key in ("mean", "std"):
                 if key in g:
                     ch[key] = g[key][()]
@@ -148,39 +204,49 @@ def _write_csv(path: Path, header: Sequence[str], columns: Sequence[np.ndarray])
 
 
 def export_csv(path: str | Path, out_dir: str | Path, channels: Sequence[str] | None = None,
-               positions: Sequence[float] | None = None) -> list[Path]:
-    """Write a result file as CSV files into ``out_dir`` (layout: module docstring).
+               positions: Sequence[float] | None = None,
+               samples: bool | None = None) -> list[Path]:
+    """Write a result file as CSV files into ``out_dir`` (layout and units: module docstring).
 
-    Values are written with Python's shortest round-trip representation (no loss).
+    Values are written with Python's shortest round-trip representation (no loss), in SI units
+    named in every header. ``samples``: write the histories (default
+    :func:`samples_by_default`: a single run's, not a study's).
 
     Returns
     -------
     list of Path
         The files written.
     """
-    data = read_export(path, channels, positions)
+    if samples is None:
+        samples = samples_by_default(path)
+    data = read_export(path, channels, positions, samples=samples)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t, x = data["time"], data["front_position"]
     written = []
-    moments_header, moments_cols = ["time", "front_position"], [t, x]
+    axes = [_h("time", "s"), _h("front_position", "m")]
+    moments_header, moments_cols = list(axes), [t, x]
     table = []
     for name, ch in data["channels"].items():
-        s = ch["samples"]
-        written.append(_write_csv(out / f"{name}_samples.csv",
-                                  ["time", "front_position"]
-                                  + [f"sample_{q}" for q in range(s.shape[0])], [t, x, *s]))
+        unit = ch["unit"] or "1"
+        if "samples" in ch:
+            s = ch["samples"]
+            written.append(_write_csv(out / f"{name}_samples.csv",
+                                      axes + [_h(f"sample_{q}", unit) for q in range(s.shape[0])],
+                                      [t, x, *s]))
         if "mean" in ch:
-            moments_header += [f"{name}_mean", f"{name}_std"]
+            moments_header += [_h(f"{name}_mean", unit), _h(f"{name}_std", unit)]
             moments_cols += [ch["mean"], ch["std"]]
         if "pdf" in ch:
-            header = [name] + [f"pdf_front_{p:.3f}m" for p in ch["pdf_positions"]]
+            header = [_h(name, unit)] + [_h(f"pdf_front_{p:.3f}m", inverse_unit(unit))
+                                         for p in ch["pdf_positions"]]
             written.append(_write_csv(out / f"{name}_pdf.csv", header,
                                       [ch["pdf_grid"], *ch["pdf"].T]))
         ev = ch.get("extreme")
         if ev is not None:
-            written.append(_write_csv(out / f"{name}_extreme.csv", ["grid", "pdf", "cdf"],
-                                      [ev["grid"], ev["pdf"], ev["cdf"]]))
+            written.append(_write_csv(out / f"{name}_extreme.csv",
+                                      [_h("grid", unit), _h("pdf", inverse_unit(unit)),
+                                       _h("cdf", "1")], [ev["grid"], ev["pdf"], ev["cdf"]]))
             for j, limit in enumerate(ev["limits"]):
                 table.append([name, ch["unit"], ev["labels"][j] if j < len(ev["labels"]) else "",
                               repr(float(limit)), repr(float(ev["exceedance"][j])),
@@ -192,17 +258,27 @@ def export_csv(path: str | Path, out_dir: str | Path, channels: Sequence[str] | 
         p = out / "extremes.csv"
         with p.open("w", newline="") as fh:
             writer = csv.writer(fh)
-            writer.writerow(["channel", "unit", "limit_label", "limit", "exceedance",
-                             "exceedance_samples", "extreme_mean", "extreme_std"])
+            writer.writerow(["channel", "unit", "limit_label", "limit [unit]", "exceedance [1]",
+                             "exceedance_samples [1]", "extreme_mean [unit]",
+                             "extreme_std [unit]"])
             writer.writerows(table)
         written.append(p)
-    logger.info("wrote %d CSV files to %s", len(written), out)
+    logger.debug("wrote %d CSV files to %s", len(written), out)
     return written
 
 
+def _field_units(entry: dict, unit: str) -> dict:
+    """The unit of each numeric field of a channel's (or its extreme value's) struct."""
+    per = {"samples": unit, "mean": unit, "std": unit, "pdf_grid": unit, "grid": unit,
+           "limits": unit, "pdf_positions": "m", "pdf": inverse_unit(unit), "cdf": "1",
+           "exceedance": "1", "exceedance_samples": "1"}
+    return {k: per[k] for k in entry if k in per}
+
+
 def export_mat(path: str | Path, out_file: str | Path, channels: Sequence[str] | None = None,
-               positions: Sequence[float] | None = None) -> Path:
-    """Write a result file as one MATLAB ``.mat`` file (``scipy.io.savemat``, format 5).
+               positions: Sequence[float] | None = None, samples: bool | None = None) -> Path:
+    """Write a result file as one MATLAB ``.mat`` file (``scipy.io.savemat``, format 5), with
+    the unit of every field (module docstring). ``samples`` as in :func:`export_csv`.
 
     Returns
     -------
@@ -210,22 +286,28 @@ def export_mat(path: str | Path, out_file: str | Path, channels: Sequence[str] |
     """
     from scipy.io import savemat
 
-    data = read_export(path, channels, positions)
+    if samples is None:
+        samples = samples_by_default(path)
+    data = read_export(path, channels, positions, samples=samples)
     structs = {}
     for name, ch in data["channels"].items():
+        unit = ch["unit"] or "1"
         entry = {k: v for k, v in ch.items() if k != "extreme"}
         entry["name"] = name
+        entry["units"] = _field_units(entry, unit)
         if "extreme" in ch:
             ev = dict(ch["extreme"])
             ev["labels"] = np.array(ev["labels"], dtype=object)
+            ev["units"] = {**_field_units(ev, unit), "mean": unit, "std": unit}
             entry["extreme"] = ev
         structs[mat_name(name)] = entry
     target = Path(out_file)
     target.parent.mkdir(parents=True, exist_ok=True)
     savemat(target, {"time": data["time"], "front_position": data["front_position"],
-                     "study": data["study"], "method": data["method"], "channels": structs},
+                     "study": data["study"], "method": data["method"],
+                     "units": {"time": "s", "front_position": "m"}, "channels": structs},
             do_compression=True, oned_as="column")
-    logger.info("wrote %s", target)
+    logger.debug("wrote %s", target)
     return target
 
 
