@@ -527,8 +527,10 @@ class _Progress:
         if config.progress:
             from tqdm import tqdm
 
+            # disable=None: a bar on a terminal only, not in a redirected log
             self.bar = tqdm(total=total, initial=initial, unit="sample",
-                            desc=config.description, mininterval=0.5, smoothing=0.1)
+                            desc=config.description, mininterval=0.5, smoothing=0.1,
+                            disable=None)
 
     def update(self, n: int = 1) -> None:
         if self.bar is not None:

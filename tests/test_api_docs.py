@@ -59,5 +59,7 @@ def test_py_typed_is_package_data():
     for pkg in (orchestrator, pdem):
         assert (Path(pkg.__file__).parent / "py.typed").is_file()
     text = (DOC.parents[1] / "pyproject.toml").read_text()
-    assert '"orchestrator" = ["py.typed"]' in text and '"pdem" = ["py.typed"]' in text
+    # constraints.txt: the known-good versions `trainbridge info --versions` reads when installed
+    assert '"orchestrator" = ["py.typed", "constraints.txt"]' in text
+    assert '"pdem" = ["py.typed"]' in text
     assert '"orchestrator.config" = ["*.toml"]' in text     # default_study.toml beside study.py

@@ -15,8 +15,27 @@ from pdem.extremes import bootstrap_quantiles, weighted_quantiles
 
 from ..io.results import ResultFileError, flatten_study
 
-__all__ = ["compare_results", "comparison_refusal", "maxima_quantiles", "COMPARABLE_KEYS",
-           "MAXIMA_QUANTILES", "MAXIMA_TOLERANCE"]
+__all__ = ["compare_results", "comparison_refusal", "maxima_quantiles", "engine_note",
+           "COMPARABLE_KEYS", "MAXIMA_QUANTILES", "MAXIMA_TOLERANCE", "ENGINE_GAP"]
+
+#: The co-simulation's own difference from the monolithic engine in the metric of ``compare``
+#: (``max_t |a − b| / max_t |b|``), measured between a PDEM study on each engine of the default
+#: study (docs/validation.md, "Cost of the whole study"): the mean curves within 0.13 % (deck
+#: acceleration; car-body acceleration 0.09 %), the std curves within 0.01 %. A comparison of
+#: files of the two engines cannot resolve method differences below these.
+ENGINE_GAP = {"mean": 0.0013, "std": 0.0001}
+
+
+def engine_note(engines: tuple[str, str]) -> str | None:
+    """What a comparison of files of two engines cannot tell apart, or ``None`` (one engine)."""
+    a, b = engines
+    if not a or not b or a == b:
+        return None
+    return (f"the result ran on the {a} engine, the reference on the {b} engine: the two "
+            f"engines differ by themselves by up to {ENGINE_GAP['mean']:.2%} of the peak in "
+            f"the mean curves and {ENGINE_GAP['std']:.2%} in the std curves (measured on the "
+            "default study, docs/validation.md); deviations of that size are the engines', "
+            "not the method's")
 
 
 def _relative_deviation(a: np.ndarray, b: np.ndarray) -> float:
@@ -137,7 +156,8 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
     dict
         ``{"pdem": str, "mcs": str, "result_method": str, "reference_method": str,
         "channels": {name: {"mean_deviation": float, "std_deviation": float}},
-        "maxima": {name: :func:`maxima_quantiles`},
+        "maxima": {name: :func:`maxima_quantiles`}, "engines": (str, str),
+        "engine_note": str or None (:func:`engine_note`),
         "wall_time_pdem": float, "wall_time_mcs": float, "wall_time_ratio": float}``
         (``pdem``/``mcs`` name the result and the reference; ratio = reference / result).
 
@@ -176,7 +196,9 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
         wa = float(fa.attrs.get("wall_time", float("nan")))
         wb = float(fb.attrs.get("wall_time", float("nan")))
         methods = (str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run")))
+        engines = (str(fa.attrs.get("engine", "")), str(fb.attrs.get("engine", "")))
     return {"pdem": str(pdem_path), "mcs": str(mcs_path), "result_method": methods[0],
             "reference_method": methods[1], "channels": channels, "maxima": maxima,
+            "engines": engines, "engine_note": engine_note(engines),
             "wall_time_pdem": wa, "wall_time_mcs": wb,
             "wall_time_ratio": wb / wa if wa > 0 else float("nan")}

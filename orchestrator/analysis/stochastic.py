@@ -20,7 +20,7 @@ File layout added to ``docs/interfaces.md``'s (all under the same file):
 * ``points`` ``(n_samples, n_dim)`` in ``[0, 1)``, ``probabilities`` ``(n_samples,)``;
 * ``channels/<name>/samples`` ``(keep_samples, n_steps)`` — the stochastic channels only, float32
   unless the study's ``output.precision`` is 64 (root attribute ``keep_samples``: every sample
-  for PDEM; for MCS every sample up to 5000 and the first 1000 beyond, unless
+  for PDEM; for MCS every sample up to 1000 and the first 1000 beyond, unless
   ``StochasticSettings.keep_samples`` says otherwise: :func:`default_keep_samples`);
 * ``channels/<name>/running/`` — the running statistics (:class:`_RunningStatistics`) of the
   samples marked ``done``, from which a resumed run continues;
@@ -197,13 +197,13 @@ class StochasticSettings:
 #: Values of :attr:`StochasticSettings.extreme`.
 EXTREME_ESTIMATORS = ("auto", "samples", "gaussian")
 
-KEEP_ALL_UP_TO = 5000
+KEEP_ALL_UP_TO = 1000
 """An MCS of at most this many samples keeps every history by default."""
 KEEP_BEYOND = 1000
 """A larger MCS keeps the first this many by default: its figures and ``compare`` use the
 streamed statistics, histograms and maxima, and the histories are kept for inspection only. At
-the paper's case with the 19 default channels a kept history costs about 0.31 MB (float32, gzip),
-so 5000 of them would be 1.6 GB."""
+the paper's case with the 19 default channels a kept history costs about 0.33 MB (float32, gzip),
+so keeping all 5000 of an MCS-5000 wrote 1.66 GB; 1000 are about 0.33 GB."""
 
 
 def default_keep_samples(method: str, n_samples: int) -> int:
@@ -847,6 +847,7 @@ def _pdem_points(model, n_points, point_set_name, seed):
         n = model.exact_points if n_points is None else n_points
         if isinstance(n, bool) or int(n) != n or n < 2:
             raise StudyError("points", f"must be an integer >= 2, got {n!r}")
+        _check_theta_count(model, int(n))
         points, prob = model.theta_points(int(n))
         return name, points, prob
     n = 300 if n_points is None else n_points
@@ -861,6 +862,24 @@ def _pdem_points(model, n_points, point_set_name, seed):
                                         "random-function representation's normal coordinates "
                                         "cannot take")
     return name, points, prob
+
+
+def _check_theta_count(model, n: int) -> None:
+    """Refuse fewer Θ points than ``2 N_total + 1``: below it the points lose the discrete
+    orthogonality that makes every second moment exact, and the error is silent (300 instead
+    of 301 points on the default study: std 2.33 % off PEM on the deck, 1.03 % on the car body).
+    Choosing N from the points instead would change the irregularity model behind the user's
+    back (the study's ``track.wavenumbers``, which PEM and ``compare`` read), so the user
+    chooses."""
+    need = model.exact_points
+    if n < need:
+        fewer = (n - 1) // (2 * len(model.fields))
+        raise StudyError("points", f"must be at least 2 N + 1 = {need} for the random-function "
+                                   f"points (N = {model.n_total} wavenumbers), got {n}: fewer "
+                                   "lose the discrete orthogonality that makes the mean and "
+                                   f"std exact; pass {need} or more, lower track.wavenumbers "
+                                   f"(to {fewer} for {n} points), or choose another "
+                                   "`point_set`")
 
 
 def run_pdem(study: Study, *, out: str | Path, n_points: int | None = None,

@@ -81,8 +81,9 @@ def _cmd_run(args) -> int:
         "track.seed": args.seed, "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir,
         "engine.vehicle_fmu": args.vehicle_fmu})
     grid = time_grid(study)
-    with tqdm(total=grid.n_steps, unit="step", desc="run", disable=args.quiet,
-              mininterval=0.5) as bar:
+    # disable=None: a bar on a terminal only, not in a redirected log
+    with tqdm(total=grid.n_steps, unit="step", desc="run",
+              disable=True if args.quiet else None, mininterval=0.5) as bar:
         def progress(done: int) -> None:
             bar.update(done - bar.n)
 

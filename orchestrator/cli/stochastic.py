@@ -114,9 +114,12 @@ def _cmd_compare(args) -> int:
     except ResultFileError as exc:
         raise InputError(str(exc)) from None
     width = max(len(n) for n in summary["channels"])
-    print(f"{summary['result_method']} {args.pdem} against {summary['reference_method']} "
-          f"{args.mcs}: max over the passage of |result - reference|, in % of the "
-          "reference's peak")
+    ea, eb = summary["engines"]
+    print(f"{summary['result_method']} {args.pdem} ({ea} engine) against "
+          f"{summary['reference_method']} {args.mcs} ({eb} engine): max over the passage of "
+          "|result - reference|, in % of the reference's peak")
+    if summary["engine_note"]:
+        print(f"note: {summary['engine_note']}")
     print(f"{'channel':<{width}}  {'mean dev.':>10}  {'std dev.':>10}")
     for name, row in summary["channels"].items():
         print(f"{name:<{width}}  {row['mean_deviation']:>10.3%}  {row['std_deviation']:>10.3%}")

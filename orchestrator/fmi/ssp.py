@@ -243,7 +243,7 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
         for name, params in component_parameters(study).items():
             source = bridge if name == "bridge" else plan.paths[int(name[3:]) - 1]
             z.writestr(f"resources/{name}.fmu", fmu_with_start_values(source, params))
-    logger.info("wrote %s", out)
+    logger.debug("wrote %s", out)
     return out
 
 

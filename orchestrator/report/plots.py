@@ -120,5 +120,5 @@ def plot_run(result, out_dir: str | Path, *, bridge_length: float, n_spans: int,
         fig.savefig(path, dpi=150)
         plt.close(fig)
         written.append(path)
-    logger.info("wrote %d figures to %s", len(written), out)
+    logger.debug("wrote %d figures to %s", len(written), out)
     return written

@@ -162,9 +162,12 @@ def test_bad_storage_settings_exit_2(study_file, tmp_path, capsys):
 
 def test_a_large_mcs_keeps_the_first_1000_histories_by_default(study_file, tmp_path,
                                                                 monkeypatch):
-    """The default rule (every history up to 5000 samples, then the first 1000) reaches the
+    """The default rule (every history up to 1000 samples, then the first 1000) reaches the
     file: shrunk here to 6 and 4 so that the study stays small. Moments are those of all 8
-    samples, checked against the float64 samples of the same MCS kept in full."""
+    samples, checked against the float64 samples of the same MCS kept in full. An MCS-5000 of
+    the paper's case keeps 1000 by default: keeping all 5000 wrote 1.66 GB (docs/validation.md,
+    "Studies at scale")."""
+    assert stochastic.default_keep_samples("mcs", 5000) == 1000
     full = tmp_path / "full.h5"
     assert run(study_file, "mcs", full, "--samples", "8", "--seed", "3",
                "--precision", "64") == 0
