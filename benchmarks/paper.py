@@ -158,8 +158,9 @@ def main(argv=None) -> int:
     # 1–3: PDEM-300 against MCS-5000, Figs. 4–6
     t = time.perf_counter()
     pdem = run_pdem(study, out=res / "pdem_gp300.h5", n_points=300, **common)
+    # every history kept: mcs_noise_floor splits them into halves (the default keeps 1000)
     mcs = run_mcs(study, out=res / "mcs5000.h5", n_samples=5000, seed=0,
-                  settings=StochasticSettings(channels=CHANNELS), **common)
+                  settings=StochasticSettings(channels=CHANNELS, keep_samples=5000), **common)
     out["pdem_vs_mcs"] = compare_results(pdem.path, mcs.path)
     out["figures_4_6"] = [str(p) for p in plot_stochastic(pdem.path, figs / "fig4-6",
                                                           mcs=mcs.path)]

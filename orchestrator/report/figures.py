@@ -251,6 +251,9 @@ def _draw_density_panels(fig, ch: dict, density: dict, scale: float, unit: str, 
                         linewidth=0, antialiased=True, rcount=min(150, xs.size),
                         ccount=min(100, u.size))
         ax.set_xlim(float(xpos[0]), float(xpos[-1]))
+        # an explicit z-range from the data, never a degenerate one (a flat range makes the
+        # 3D projection matrix unbounded)
+        ax.set_zlim(0.0, 1.05 * max(float(surface.max()), 1e-3))
     ax.set_ylim(u_lo, u_hi)
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(4))
