@@ -245,7 +245,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                "--out cluster.h5")
     _add_run_arguments(p)
     p.add_argument("--points", type=int, default=None, metavar="N",
-                   help="number of representative points (default: 300; theta: 2 N_total + 1)")
+                   help="number of representative points (default: 300; theta: 2 N_total + 1, "
+                        "and fewer are refused: they lose the exact moments)")
     p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
                    help="point set (default: gp, the paper's, for representation = 'shf'; "
                         "theta, the random-function points, for 'random-function')")
@@ -270,13 +271,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                "  trainbridge mcs --samples 5000 --seed 1 --workers 2 --out results/mcs.h5\n"
                "  trainbridge mcs --samples 500 --engine monolithic --out mcs500.h5 "
                "--figures figs/\n"
-               "  trainbridge mcs --samples 20000 --keep-samples 1000 --engine monolithic "
+               "  trainbridge mcs --samples 20000 --keep-samples 5000 --engine monolithic "
                "--out mcs20k.h5")
     _add_run_arguments(p)
     p.add_argument("--samples", type=int, default=5000, metavar="N", help="number of samples")
     p.add_argument("--keep-samples", type=int, default=None, metavar="K",
-                   help="store the histories of the first K samples only (default: all up to "
-                        "5000, else 1000); moments, maxima and histograms use every sample")
+                   help="store the histories of the first K samples only (default: the first "
+                        "1000, 0.33 MB each in the paper's case); moments, maxima and histograms "
+                        "use every sample")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
     p.set_defaults(func=_cmd_mcs)
 
