@@ -248,8 +248,8 @@ def _draw_density_panels(fig, ch: dict, density: dict, scale: float, unit: str, 
                             for p, m, s in zip(pdf[random], mean[random], std[random])])
         X, Y = np.meshgrid(xs, u, indexing="ij")
         ax.plot_surface(X, Y, surface, cmap="viridis", vmin=0.0, vmax=float(surface.max()),
-                        linewidth=0, antialiased=True, rcount=min(150, xs.size),
-                        ccount=min(100, u.size))
+                        linewidth=0, antialiased=True, rcount=min(100, xs.size),
+                        ccount=min(60, u.size))
         ax.set_xlim(float(xpos[0]), float(xpos[-1]))
         # an explicit z-range from the data, never a degenerate one (a flat range makes the
         # 3D projection matrix unbounded)
