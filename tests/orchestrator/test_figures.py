@@ -44,7 +44,11 @@ QUANTITY = {"bridge.span1.mid.z": "vertical deflection", "car1.body.z": "vertica
             "lateral_force": "wheelset lateral force", "sperling_z": "Sperling ride index W_z",
             "sperling_y": "Sperling ride index W_z", "comfort": "comfort index"}
 
-Q = (0.01, 0.99)
+#: Every figure kind: deck and car-body channels with a GPDEE density and the closure, a
+#: one-sided index and two-sided ones with the points' own maxima and a kernel density.
+CHANNELS = ("bridge.span1.mid.z,bridge.span1.mid.az,car1.body.z,car1.wheelset1.unloading,"
+            "car1.wheelset1.Q_over_P,car1.body.sperling_z")
+
 ZOOM = 4.0
 
 
@@ -54,7 +58,8 @@ def rendered(tmp_path_factory):
     the PDEM file with the MCS overlaid and of the MCS file alone: path → Figure."""
     d = tmp_path_factory.mktemp("figures")
     (d / "rf.toml").write_text(RF)
-    common = ["--config", str(d / "rf.toml"), "--engine", "monolithic", "--workers", "1"]
+    common = ["--config", str(d / "rf.toml"), "--engine", "monolithic", "--workers", "1",
+              "--channels", CHANNELS]
     assert main(["-q", "pdem", *common, "--out", str(d / "pdem.h5")]) == 0
     assert main(["-q", "mcs", *common, "--samples", "40", "--seed", "4",
                  "--out", str(d / "mcs.h5")]) == 0
@@ -177,7 +182,8 @@ def test_no_warnings_while_drawing(rendered):
 
 
 def test_every_panel_has_data(rendered):
-    assert len(rendered["figures"]) > 20
+    # PDEM: 6 density, 3 slices, 6 extreme; MCS: 6 density, 6 extreme
+    assert len(rendered["figures"]) == 27
     for path, fig in rendered["figures"].items():
         _check_not_empty(fig, path)
 
