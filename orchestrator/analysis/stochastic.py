@@ -874,11 +874,11 @@ def _check_theta_count(model, n: int) -> None:
     need = model.exact_points
     if n < need:
         fewer = (n - 1) // (2 * len(model.fields))
+        lower = f"lower track.wavenumbers (to {fewer} for {n} points), " if fewer >= 1 else ""
         raise StudyError("points", f"must be at least 2 N + 1 = {need} for the random-function "
                                    f"points (N = {model.n_total} wavenumbers), got {n}: fewer "
                                    "lose the discrete orthogonality that makes the mean and "
-                                   f"std exact; pass {need} or more, lower track.wavenumbers "
-                                   f"(to {fewer} for {n} points), or choose another "
+                                   f"std exact; pass {need} or more, {lower}or choose another "
                                    "`point_set`")
 
 
