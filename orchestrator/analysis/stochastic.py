@@ -867,7 +867,8 @@ def _pdem_points(model, n_points, point_set_name, seed):
 def _check_theta_count(model, n: int) -> None:
     """Refuse fewer Θ points than ``2 N_total + 1``: below it the points lose the discrete
     orthogonality that makes every second moment exact, and the error is silent (300 instead
-    of 301 points on the default study: std 2.33 % off PEM on the deck, 1.03 % on the car body).
+    of 301 points on the default study: std 2.33 % off PEM on the deck acceleration, 3.25 % on
+    its deflection, 1.03 % on the car-body acceleration; 0.00 % with 301).
     Choosing N from the points instead would change the irregularity model behind the user's
     back (the study's ``track.wavenumbers``, which PEM and ``compare`` read), so the user
     chooses."""
