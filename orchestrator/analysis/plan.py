@@ -76,13 +76,13 @@ DEFAULT_SAMPLES = 5000
 #: Values of :attr:`StochasticSettings.extreme`.
 EXTREME_ESTIMATORS = ("auto", "samples", "gaussian")
 
-KEEP_ALL_UP_TO = 5000
+KEEP_ALL_UP_TO = 1000
 """An MCS of at most this many samples keeps every history by default."""
 KEEP_BEYOND = 1000
 """A larger MCS keeps the first this many by default: its figures and ``compare`` use the
 streamed statistics, histograms and maxima, and the histories are kept for inspection only. At
-the paper's case with the 19 default channels a kept history costs about 0.31 MB (float32, gzip),
-so 5000 of them would be 1.6 GB."""
+the paper's case with the 19 default channels a kept history costs about 0.33 MB (float32, gzip),
+so keeping all 5000 of an MCS-5000 wrote 1.66 GB; 1000 are about 0.33 GB."""
 
 MAX_BATCH = 50
 """Most samples per task of an engine that integrates samples together (``supports_batch``)."""
@@ -379,6 +379,25 @@ def _check_seed(seed) -> None:
         raise StudyError("seed", f"must be a non-negative integer, got {seed!r}")
 
 
+def _check_theta_count(model, n: int) -> None:
+    """Refuse fewer Θ points than ``2 N_total + 1``: below it the points lose the discrete
+    orthogonality that makes every second moment exact, and the error is silent (300 instead
+    of 301 points on the default study: std 2.33 % off PEM on the deck acceleration, 3.25 % on
+    its deflection, 1.03 % on the car-body acceleration; 0.00 % with 301).
+    Choosing N from the points instead would change the irregularity model behind the user's
+    back (the study's ``track.wavenumbers``, which PEM and ``compare`` read), so the user
+    chooses."""
+    need = model.exact_points
+    if n < need:
+        fewer = (n - 1) // (2 * len(model.fields))
+        lower = f"lower track.wavenumbers (to {fewer} for {n} points), " if fewer >= 1 else ""
+        raise StudyError("points", f"must be at least 2 N + 1 = {need} for the random-function "
+                                   f"points (N = {model.n_total} wavenumbers), got {n}: fewer "
+                                   "lose the discrete orthogonality that makes the mean and "
+                                   f"std exact; pass {need} or more, {lower}or choose another "
+                                   "`point_set`")
+
+
 def _pdem_points(model, n_points: int | None, point_set_name: str | None, seed: int | None):
     """Points and probabilities of a PDEM run (``theta``: the random-function points)."""
     rf = getattr(model, "representation", "shf") == "random-function"
@@ -388,6 +407,7 @@ def _pdem_points(model, n_points: int | None, point_set_name: str | None, seed: 
             raise StudyError("point_set", "'theta' needs track.representation = "
                                             "'random-function'")
         n = _check_count(model.exact_points if n_points is None else n_points, "points")
+        _check_theta_count(model, n)
         points, prob = model.theta_points(n)
         return name, points, prob
     n = _check_count(DEFAULT_POINTS if n_points is None else n_points, "points")

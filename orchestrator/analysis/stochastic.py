@@ -21,7 +21,7 @@ File layout added to ``docs/interfaces.md``'s (all under the same file):
 * ``points`` ``(n_samples, n_dim)`` in ``[0, 1)``, ``probabilities`` ``(n_samples,)``;
 * ``channels/<name>/samples`` ``(keep_samples, n_steps)`` — the stochastic channels only, float32
   unless the study's ``output.precision`` is 64 (root attribute ``keep_samples``: every sample
-  for PDEM; for MCS every sample up to 5000 and the first 1000 beyond, unless
+  for PDEM; for MCS every sample up to 1000 and the first 1000 beyond, unless
   ``StochasticSettings.keep_samples`` says otherwise: :func:`default_keep_samples`);
 * ``channels/<name>/running/`` — the running statistics (:class:`~orchestrator.analysis.running.RunningStatistics`) of the
   samples marked ``done``, from which a resumed run continues;

@@ -113,9 +113,12 @@ def _cmd_compare(args) -> int:
     except ResultFileError as exc:
         raise InputError(str(exc)) from None
     width = max(len(n) for n in summary["channels"])
-    print(f"{summary['result_method']} {args.pdem} against {summary['reference_method']} "
-          f"{args.mcs}: max over the passage of |result - reference|, in % of the "
-          "reference's peak")
+    ea, eb = summary["engines"]
+    print(f"{summary['result_method']} {args.pdem} ({ea} engine) against "
+          f"{summary['reference_method']} {args.mcs} ({eb} engine): max over the passage of "
+          "|result - reference|, in % of the reference's peak")
+    if summary["engine_note"]:
+        print(f"note: {summary['engine_note']}")
     print(f"{'channel':<{width}}  {'mean dev.':>10}  {'std dev.':>10}")
     for name, row in summary["channels"].items():
         print(f"{name:<{width}}  {row['mean_deviation']:>10.3%}  {row['std_deviation']:>10.3%}")
@@ -239,7 +242,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_run_arguments(p)
     p.add_argument("--points", type=int, default=None, metavar="N",
                    help=f"number of representative points (default: {DEFAULT_POINTS}; theta: "
-                        "2 N_total + 1)")
+                        "2 N_total + 1, and fewer are refused: they lose the exact moments)")
     p.add_argument("--point-set", default=None, choices=sorted([*POINT_SETS, "theta"]),
                    help="point set (default: gp, the paper's, for representation = 'shf'; "
                         "theta, the random-function points, for 'random-function')")
@@ -265,14 +268,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                "  trainbridge mcs --samples 5000 --seed 1 --workers 2 --out results/mcs.h5\n"
                "  trainbridge mcs --samples 500 --engine monolithic --out mcs500.h5 "
                "--figures figs/\n"
-               "  trainbridge mcs --samples 20000 --keep-samples 1000 --engine monolithic "
+               "  trainbridge mcs --samples 20000 --keep-samples 5000 --engine monolithic "
                "--out mcs20k.h5")
     _add_run_arguments(p)
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
                    help="number of samples")
     p.add_argument("--keep-samples", type=int, default=None, metavar="K",
                    help="store the histories of the first K samples only (default: all up to "
-                        f"{KEEP_ALL_UP_TO}, else {KEEP_BEYOND}); moments, maxima and histograms "
+                        f"{KEEP_ALL_UP_TO}, else the first {KEEP_BEYOND}, 0.33 MB each in the "
+                        "paper's case); moments, maxima and histograms "
                         "use every sample")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
     p.set_defaults(func=_cmd_mcs)
