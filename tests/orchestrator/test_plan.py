@@ -28,7 +28,8 @@ from orchestrator.io.results import ResultWriter
 
 from .conftest import TINY
 
-RF = TINY.replace('representation = "shf"', 'representation = "random-function"')
+# 10 wavenumbers on one field: the 21 points of the run below are its 2 N + 1 exact points
+RF = TINY.replace('representation = "shf"', 'representation = "random-function"\nwavenumbers = 10')
 
 
 def _counting(monkeypatch, counts, owner, name, key):
