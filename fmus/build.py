@@ -15,23 +15,29 @@ layout staged for FMU ``<name>`` is::
 
 Kernels import shared code relatively (``from ..newmark import …``), so the copy works unchanged.
 
-On Linux the FMU's binary ``binaries/linux64/<Name>.so`` is the FMI guard ``fmi2_guard.c``, compiled
-here with the system C compiler (``$CC`` or ``cc``), in front of pythonfmu's binary, which moves to
-``binaries/linux64/<Name>_pythonfmu.so``: the guard returns ``fmi2Error`` for the errors the slave
-marks recoverable and loads libpython into a host that lacks it (see the C file). Without a
-compiler the FMU keeps pythonfmu's binary alone (a warning says so): it then reports every error as
-``fmi2Fatal`` and needs ``LD_PRELOAD`` of libpython in a non-Python host.
+On Linux the FMU's binary (``binaries/linux64/<Name>.so`` for FMI 2.0,
+``binaries/x86_64-linux/<Name>.so`` for FMI 3.0) is the FMI guard (``fmi2_guard.c`` or
+``fmi3_guard.c``, with their shared part ``fmi_guard.h`` and the standard's headers in
+``fmi_headers/``), compiled here with the system C compiler (``$CC`` or ``cc``) in front of
+pythonfmu's binary, which moves to ``<Name>_pythonfmu.so`` beside it. The guard fixes pythonfmu's
+crash at process exit, returns Error for the errors the slave marks recoverable, checks the GUID,
+the resource location, the instance and the arrays of every call, and finds libpython at run time
+(see ``fmi_guard.h``). The Windows binary pythonfmu ships has no guard and is left out of the FMU.
+A build without a C compiler fails (an unguarded FMU would crash hosts at exit). The FMU is
+written to a temporary name beside the target and renamed into place.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import re
 import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -97,16 +103,20 @@ def _stage(name: str, stage: Path, options: dict[str, object], fmi: int = 2) -> 
 
 def _build_one(name: str, out_dir: Path, options: dict[str, object], handle_state: bool,
                fmi: int = 2) -> Path:
+    """Build FMU ``name`` into ``out_dir`` atomically: pythonfmu writes into a temporary folder
+    beside the target, the guard and the clean zip are made there, and one rename publishes it
+    (a reader never sees a partial FMU, and a failed build leaves the previous one in place)."""
     if fmi == 3:
         from pythonfmu3 import FmuBuilder
 
-        state_option = {"canGetAndSetFMUState": handle_state}
+        state_option = {"canGetAndSetFMUState": handle_state, "canSerializeFMUState": handle_state}
     else:
         from pythonfmu import FmuBuilder
 
-        state_option = {"canGetAndSetFMUstate": handle_state}
+        state_option = {"canGetAndSetFMUstate": handle_state, "canSerializeFMUstate": handle_state}
 
-    with tempfile.TemporaryDirectory(prefix=f"tb_{name}_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"tb_{name}_") as tmp, \
+            tempfile.TemporaryDirectory(prefix=f".{name}.partial.", dir=out_dir) as partial:
         stage = Path(tmp) / "stage"
         stage.mkdir()
         script = _stage(name, stage, options, fmi)
@@ -119,62 +129,105 @@ def _build_one(name: str, out_dir: Path, options: dict[str, object], handle_stat
         for mod in [m for m in sys.modules if m == script.stem or m.startswith(lib.name)]:
             del sys.modules[mod]
         try:
-            fmu = FmuBuilder.build_FMU(
+            built = Path(FmuBuilder.build_FMU(
                 script,
-                dest=out_dir,
+                dest=partial,
                 project_files=[lib],
                 documentation_folder=docs,
                 **state_option,
-            )
+            ))
         finally:
             for mod in [m for m in sys.modules if m == script.stem or m.startswith(lib.name)]:
                 del sys.modules[mod]
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
-    if sys.platform.startswith("linux") and fmi == 2:  # the guard speaks FMI 2.0 only
-        _add_guard(Path(fmu), name.capitalize())
+        if sys.platform.startswith("linux"):
+            _finish(built, name.capitalize(), fmi)
+        fmu = out_dir / built.name
+        os.replace(built, fmu)
     logger.info("built %s", fmu)
-    return Path(fmu)
+    return fmu
 
 
-def _libpython() -> tuple[str, str]:
-    """``(path, soname)`` of the shared libpython of this interpreter (empty strings if none)."""
+#: The FMU's Linux and Windows binary folders, by FMI version.
+LINUX_BINARIES = {2: "binaries/linux64", 3: "binaries/x86_64-linux"}
+WINDOWS_BINARIES = {2: "binaries/win64", 3: "binaries/x86_64-windows"}
+GUARD_SOURCES = {2: "fmi2_guard.c", 3: "fmi3_guard.c"}
+
+
+def _libpython_soname() -> str:
+    """The soname of this interpreter's shared libpython (``libpython3.11.so.1.0``), or ``""``
+    when Python is linked statically (the guard then needs a host that has libpython)."""
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
-    for folder in (sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LIBPL")):
-        if folder and soname and (Path(folder) / soname).exists():
-            return str(Path(folder) / soname), soname
-    return "", soname if soname.endswith(".so") or ".so." in soname else ""
+    return soname if soname.endswith(".so") or ".so." in soname else ""
 
 
-def _add_guard(fmu: Path, model_identifier: str) -> None:
-    """Put the compiled FMI guard in front of pythonfmu's Linux binary inside ``fmu``."""
+def compile_guard(dest: Path, fmi: int, guid: str, soname: str | None = None) -> Path:
+    """Compile the FMI guard (``fmi2_guard.c`` or ``fmi3_guard.c`` with ``fmi_guard.h``) into
+    ``dest`` for the FMU whose GUID (FMI 3: instantiation token) is ``guid``.
+
+    ``soname`` is the libpython the guard looks for when the host has none (default: this
+    interpreter's); no path of this machine is compiled in (see ``fmi_guard.h`` for the search).
+    Raises ``RuntimeError`` without a C compiler or when the compilation fails.
+    """
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
-        logger.warning("no C compiler: %s keeps pythonfmu's binary alone (errors are fmi2Fatal, "
-                       "and a non-Python host needs LD_PRELOAD of libpython)", fmu.name)
-        return
-    path, soname = _libpython()
+        raise RuntimeError("no C compiler (cc, gcc or $CC) to compile the FMI guard")
+    if not re.fullmatch(r"[0-9A-Za-z{}_.:-]*", guid):
+        raise ValueError(f"guid {guid!r} has characters the guard cannot carry")
+    soname = _libpython_soname() if soname is None else soname
     version = f"{sys.version_info.major}.{sys.version_info.minor}"
-    with tempfile.TemporaryDirectory(prefix="tb_guard_") as tmp:
-        guard = Path(tmp) / f"{model_identifier}.so"
-        command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
-                   f'-DTB_LIBPYTHON="{path}"', f'-DTB_LIBPYTHON_SONAME="{soname}"',
-                   f'-DTB_PYTHON_VERSION="{version}"', "-o", str(guard), str(HERE / "fmi2_guard.c"),
-                   "-ldl"]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise RuntimeError(f"compiling fmus/fmi2_guard.c failed:\n{done.stderr}")
-        binary = f"binaries/linux64/{model_identifier}.so"
-        rebuilt = Path(tmp) / fmu.name
-        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as dst:
-            for item in src.infolist():
-                data = src.read(item)
-                if item.filename == binary:
-                    dst.writestr(f"binaries/linux64/{model_identifier}_pythonfmu.so", data)
-                else:
-                    dst.writestr(item, data)
-            dst.write(guard, binary)
-        shutil.move(str(rebuilt), str(fmu))
+    command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+               "-I", str(HERE / "fmi_headers"), f'-DTB_GUID="{guid}"',
+               f'-DTB_LIBPYTHON_SONAME="{soname}"', f'-DTB_PYTHON_VERSION="{version}"',
+               "-o", str(dest), str(HERE / GUARD_SOURCES[fmi]), "-ldl", "-lpthread", "-lm"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling fmus/{GUARD_SOURCES[fmi]} failed:\n{done.stderr}")
+    return dest
+
+
+def zip_info(name: str, date_time=(1980, 1, 1, 0, 0, 0)) -> zipfile.ZipInfo:
+    """A zip entry with Unix file-type bits and mode (0755 for binaries, 0644 otherwise)."""
+    info = zipfile.ZipInfo(name, date_time=date_time)
+    info.create_system = 3  # Unix: external_attr holds st_mode
+    if name.endswith("/"):
+        info.external_attr = (0o040755 << 16) | 0x10
+    else:
+        executable = name.endswith((".so", ".dll", ".dylib"))
+        info.external_attr = (0o100755 if executable else 0o100644) << 16
+        info.compress_type = zipfile.ZIP_DEFLATED
+    return info
+
+
+def _finish(fmu: Path, model_identifier: str, fmi: int) -> None:
+    """Rewrite ``fmu`` in place: the guard in front of pythonfmu's Linux binary, no Windows
+    binary, and zip entries with Unix modes.
+
+    The Windows binary is pythonfmu's own, without the guard (none is built for Windows here):
+    it would lack the error statuses, the resource and call checks and the exit fix, so it is
+    left out rather than shipped as if it behaved the same (the FMU's README says so). Without a C
+    compiler the build fails: an FMU without its guard would crash hosts at exit.
+    """
+    linux = LINUX_BINARIES[fmi]
+    binary = f"{linux}/{model_identifier}.so"
+    with zipfile.ZipFile(fmu) as src:
+        root = ET.fromstring(src.read("modelDescription.xml"))
+        guid = root.get("guid" if fmi == 2 else "instantiationToken", "")
+        with tempfile.TemporaryDirectory(prefix="tb_guard_") as tmp:
+            guard = compile_guard(Path(tmp) / f"{model_identifier}.so", fmi, guid)
+            rebuilt = Path(tmp) / fmu.name
+            with zipfile.ZipFile(rebuilt, "w") as dst:
+                for item in src.infolist():
+                    if item.filename.startswith(WINDOWS_BINARIES[fmi] + "/") or item.is_dir():
+                        continue
+                    data = src.read(item)
+                    name = item.filename
+                    if name == binary:
+                        name = f"{linux}/{model_identifier}_pythonfmu.so"
+                    dst.writestr(zip_info(name, item.date_time), data)
+                dst.writestr(zip_info(binary), guard.read_bytes())
+            shutil.move(str(rebuilt), str(fmu))
 
 
 def _check_fmi(fmi) -> int:

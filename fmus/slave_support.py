@@ -12,8 +12,8 @@ to the XML tree that pythonfmu builds (the adapters call it from ``to_xml``), so
 mechanism and the variable list is the single source.
 
 Errors: a value, call or argument that the FMU cannot accept raises :class:`FmiInputError` naming
-the variable; the FMU's binary guard (``fmus/fmi2_guard.c``) turns it into ``fmi2Error``. Any other
-exception is ``fmi2Fatal``. :func:`guard_entries` keeps an instance usable after either (pythonfmu 0.7
+the variable; the FMU's binary guard (``fmus/fmi2_guard.c``, ``fmus/fmi3_guard.c``) turns it into
+``fmi2Error`` or ``fmi3Error`` with the exception's message. Any other exception is Fatal. :func:`guard_entries` keeps an instance usable after either (pythonfmu 0.7
 releases the Python objects of an instance on every exception, see the function).
 
 This module is bundled into each FMU under a private package name (see ``fmus/build.py``); it
@@ -221,21 +221,37 @@ class Lifecycle:
     start_known : bool
         False when the host's start time never reaches the slave (pythonfmu3 0.3.4 drops the
         ``startTime`` of ``fmi3EnterInitializationMode``): the first communication point is then
-        taken as the start, and every later one is checked against it.
+        taken as the start, and every later one is checked against it (the FMU's guard,
+        ``fmi3_guard.c``, checks the first one against the host's start time).
+    fmi : int
+        The FMI version (2 or 3) whose function names the messages use: a call is named in its
+        FMI 2.0 form (``fmi2DoStep``) and reported as ``fmi3DoStep`` in an FMI 3.0 FMU.
     """
 
-    def __init__(self, time_rel_tol: float = 1e-9, start_known: bool = True):
+    #: FMI 2.0 function → its FMI 3.0 counterpart where the name differs.
+    _FMI3_NAMES = {"fmi2SetupExperiment": "fmi3EnterInitializationMode",
+                   "fmi2SetFMUstate": "fmi3SetFMUState"}
+
+    def __init__(self, time_rel_tol: float = 1e-9, start_known: bool = True, fmi: int = 2):
         self.state = "instantiated"
         self.time = 0.0
         self._tol = time_rel_tol
         self._start_known = start_known
+        self.fmi = fmi
+
+    def name(self, call: str) -> str:
+        """The name of FMI 2.0 function ``call`` in this FMU's FMI version."""
+        if self.fmi == 2:
+            return call
+        return self._FMI3_NAMES.get(call, call.replace("fmi2", "fmi3", 1))
 
     def require(self, call: str, *states: str) -> None:
         """Raise :class:`FmiInputError` unless the state is one of ``states``."""
         if self.state not in states:
-            hint = ("; after an error only fmi2Reset, fmi2SetFMUstate or fmi2FreeInstance"
-                    if self.state == "error" else "")
-            raise FmiInputError(f"{call} is not allowed in the {self.state} state{hint}")
+            hint = ("; after an error only " + ", ".join(map(self.name, (
+                "fmi2Reset", "fmi2SetFMUstate"))) + " or " + self.name("fmi2FreeInstance")
+                if self.state == "error" else "")
+            raise FmiInputError(f"{self.name(call)} is not allowed in the {self.state} state{hint}")
 
     def setup(self, start_time: float) -> None:
         self.require("fmi2SetupExperiment", "instantiated")
@@ -258,7 +274,8 @@ class Lifecycle:
         if not abs(current_time - self.time) <= self._tol * max(1.0, abs(self.time)):
             raise FmiInputError(
                 f"currentCommunicationPoint {current_time!r} s is not the FMU's time "
-                f"{self.time!r} s (FMI 2.0 4.2.2: it must equal the end of the previous step)")
+                f"{self.time!r} s ({'FMI 2.0 4.2.2: ' if self.fmi == 2 else ''}it must equal the "
+                "end of the previous step)")
 
     def advance(self, current_time: float, step_size: float) -> None:
         self.time = current_time + step_size

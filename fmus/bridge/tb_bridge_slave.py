@@ -147,10 +147,12 @@ class Bridge(TableAccess, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # pythonfmu3's base __init__ sets both to None, hiding the class attributes above
+        self.author, self.description = type(self).author, type(self).description
         # 1 ms, the step of every study: Newmark average acceleration is unconditionally stable;
         # 1 ms resolves the first vertical mode (6.3 Hz) with 160 steps a period.
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
-        self.life = Lifecycle(start_known=FMI_VERSION == 2)
+        self.life = Lifecycle(start_known=FMI_VERSION == 2, fmi=FMI_VERSION)
         self.table = RealTable(self, _variables(), fmi=FMI_VERSION)
         self.table.read_start_values(kwargs.get("resources"))
         names = self.table.names

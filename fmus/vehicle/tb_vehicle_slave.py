@@ -201,7 +201,7 @@ class Vehicle(TableAccess, Fmi2Slave):
         # resolves the car's modes (the highest, bogie lateral, 15 Hz) with > 60 steps a period.
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0,
                                                     step_size=_H_DEFAULT)
-        self.life = Lifecycle(start_known=FMI_VERSION == 2)
+        self.life = Lifecycle(start_known=FMI_VERSION == 2, fmi=FMI_VERSION)
         variables, inputs, outputs = _variables(TRAILER)
         self.table = RealTable(self, variables, fmi=FMI_VERSION)
         t = self.table

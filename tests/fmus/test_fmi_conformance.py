@@ -284,14 +284,12 @@ def test_non_python_host_without_ld_preload(fmus_dir, tmp_path):
 def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
     """A guard that finds no libpython (built with only missing ones to try) fails
     fmi2Instantiate with a message saying what to do; the non-Python host is not crashed."""
-    from fmus.build import HERE
+    from fmus.build import compile_guard
 
-    guard = tmp_path / "Vehicle.so"
-    subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
-                    '-DTB_LIBPYTHON="/nonexistent/libpython.so"',
-                    '-DTB_LIBPYTHON_SONAME="libpython-not-installed.so"',
-                    "-o", str(guard), str(HERE / "fmi2_guard.c"), "-ldl"], check=True)
     fmu = tmp_path / "Vehicle.fmu"
+    with zipfile.ZipFile(fmus_dir / "Vehicle.fmu") as src:
+        guid = ET.fromstring(src.read("modelDescription.xml")).get("guid")
+    guard = compile_guard(tmp_path / "Vehicle.so", 2, guid, soname="libpython-not-installed.so")
     with zipfile.ZipFile(fmus_dir / "Vehicle.fmu") as src, zipfile.ZipFile(fmu, "w") as dst:
         for item in src.infolist():
             if item.filename != "binaries/linux64/Vehicle.so":
@@ -299,6 +297,7 @@ def test_missing_libpython_is_an_error_message_not_a_crash(fmus_dir, tmp_path):
         dst.write(guard, "binaries/linux64/Vehicle.so")
     env = {k: v for k, v in os.environ.items()
            if k not in ("LD_PRELOAD", "TRAINBRIDGE_LIBPYTHON")}
+    env["TRAINBRIDGE_LIBPYTHON"] = "/nonexistent/libpython.so"
     done = subprocess.run([str(_ecos(tmp_path)), "simulate", "--path", str(fmu), "--stepSize",
                            "0.001", "--stopTime", "0.01", "--logLevel", "debug"], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=300)
