@@ -12,11 +12,12 @@ its ``modelDescription.xml`` is the source of truth:
   and the GUID. The C code addresses variables only through these macros, so a renamed or missing
   variable stops the compile instead of drifting.
 
-The FMI headers come from FMPy's bundled copy (``fmpy/c-code``). The binary is compiled by FMPy's
-source-FMU build (FMPy's CMake project and settings, the system C compiler), from the
-``sources/`` the FMU carries. FMI 2.0 tools find the files in the ``SourceFiles`` list of
-``modelDescription.xml``; ``sources/buildDescription.xml`` says the same in the FMI 3.0 build
-description format, which newer tools read.
+The FMI headers are the standard's (``fmus/fmi_headers``, FMI 2.0, 2-clause BSD), so
+``FMI2_FUNCTION_PREFIX`` works for tools that compile the sources statically. The binary is compiled
+by FMPy's source-FMU build (FMPy's CMake project and settings, the system C compiler) from the
+``sources/`` the FMU carries, with ``-fvisibility=hidden``: it exports the FMI functions only. FMI
+2.0 tools find the files in the ``SourceFiles`` list of ``modelDescription.xml`` (a
+``buildDescription.xml`` belongs to FMI 3.0 and is not shipped in this FMI 2.0 FMU).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from .build import zip_info
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["NATIVE_VEHICLE_FMU", "MODEL_IDENTIFIER", "compiler_available", "build_native_vehicle",
@@ -45,6 +48,8 @@ MODEL_IDENTIFIER = "VehicleNative"
 #: The model's C sources, in compile order (the FMI plumbing apart from the equations).
 C_SOURCES = ("model.c", "fmi2.c")
 C_HEADERS = ("model.h",)
+#: The standard's FMI 2.0 headers, vendored in fmus/fmi_headers.
+FMI_HEADER_DIR = HERE / "fmi_headers"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _KINDS = {"parameter": 0, "input": 1, "output": 2}
 
@@ -151,22 +156,6 @@ def native_model_description(root: ET.Element, guid: str) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def build_description() -> str:
-    """``sources/buildDescription.xml`` (FMI 3.0 schema) for tools that rebuild the sources."""
-    files = "\n".join(f'      <SourceFile name="{n}"/>' for n in C_SOURCES)
-    return (
-        '<?xml version="1.0" encoding="UTF-8"?>\n'
-        '<fmiBuildDescription fmiVersion="3.0">\n'
-        f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" '
-        'description="plain C99, no dependencies beyond the C library and libm">\n'
-        '    <SourceFileSet language="C99">\n'
-        f"{files}\n"
-        "    </SourceFileSet>\n"
-        '    <Library name="m" description="C maths library (isfinite, fabs)"/>\n'
-        "  </BuildConfiguration>\n"
-        "</fmiBuildDescription>\n")
-
-
 def _reference_xml(reference_fmu: Path) -> bytes:
     with zipfile.ZipFile(reference_fmu) as z:
         return z.read("modelDescription.xml")
@@ -174,8 +163,6 @@ def _reference_xml(reference_fmu: Path) -> bytes:
 
 def stage_native_vehicle(stage: Path, reference_fmu: Path) -> Path:
     """Lay out the unzipped native FMU (without binaries) in ``stage``; return ``stage``."""
-    import fmpy
-
     xml = _reference_xml(reference_fmu)
     root = ET.fromstring(xml)
     guid = _guid(root)
@@ -183,11 +170,9 @@ def stage_native_vehicle(stage: Path, reference_fmu: Path) -> Path:
     sources.mkdir(parents=True)
     for name in (*C_SOURCES, *C_HEADERS):
         shutil.copy2(NATIVE_DIR / name, sources / name)
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
     for name in FMI_HEADERS:
-        shutil.copy2(headers / name, sources / name)
+        shutil.copy2(FMI_HEADER_DIR / name, sources / name)
     (sources / "vehicle_vars.h").write_text(vars_header(root, guid))
-    (sources / "buildDescription.xml").write_text(build_description())
     (stage / "modelDescription.xml").write_text(native_model_description(root, guid))
     docs = stage / "documentation"
     docs.mkdir()
@@ -252,21 +237,21 @@ def build_native_vehicle(out_dir: str | Path = ".", reference_fmu: str | Path | 
         stage = stage_native_vehicle(tmp / "fmu", Path(reference_fmu))
         build_dir = tmp / "build"
         build_dir.mkdir()
-        options = {"CMAKE_C_FLAGS:STRING": "-std=c99 -Wall -Wextra",
-                   "CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm"}
+        options = {"CMAKE_C_FLAGS:STRING": "-std=c99 -Wall -Wextra -fvisibility=hidden",
+                   "CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm -lpthread"}
         configuration = "Release"
         if sanitize:
             flags = "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all"
-            options = {"CMAKE_C_FLAGS:STRING": f"-std=c99 -g {flags}",
-                       "CMAKE_SHARED_LINKER_FLAGS:STRING": f"{flags} -lm"}
+            options = {"CMAKE_C_FLAGS:STRING": f"-std=c99 -g -fvisibility=hidden {flags}",
+                       "CMAKE_SHARED_LINKER_FLAGS:STRING": f"{flags} -lm -lpthread"}
             configuration = "Debug"
         _compile(stage, build_dir, configuration, options)
         fmu = out / file_name
         partial = out / f".{file_name}.partial"
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
+        with zipfile.ZipFile(partial, "w") as z:
             for path in sorted(stage.rglob("*")):
                 if path.is_file():
-                    z.write(path, path.relative_to(stage).as_posix())
+                    z.writestr(zip_info(path.relative_to(stage).as_posix()), path.read_bytes())
         partial.replace(fmu)
     logger.info("built %s", fmu)
     return fmu

@@ -167,19 +167,25 @@ def test_interface_is_the_pythonfmu_vehicles(fmus):
     assert nat.guid != py.guid
 
 
-def test_fmu_carries_sources_and_build_description(fmus, tmp_path):
-    """A tool can rebuild it: sources/, buildDescription.xml valid against FMI 3.0's schema,
-    and FMPy's source-FMU build compiles it again."""
+def test_fmu_carries_sources_and_rebuilds(fmus, tmp_path):
+    """A tool can rebuild it: sources/ with the standard's FMI 2.0 headers, the SourceFiles list
+    of modelDescription.xml (FMI 2.0.4 §4.3.1; no FMI 3.0 buildDescription.xml in an FMI 2.0
+    FMU), and FMPy's source-FMU build compiles it again."""
+    from fmpy import read_model_description
     from fmpy.build import build_platform_binary
-    from fmpy.model_description import read_build_description
+
+    from fmus.native import FMI_HEADER_DIR
 
     with zipfile.ZipFile(fmus[1]) as z:
         names = set(z.namelist())
         z.extractall(tmp_path / "fmu")
     for f in ("model.c", "fmi2.c", "model.h", "vehicle_vars.h", "fmi2Functions.h",
-              "buildDescription.xml"):
+              "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         assert f"sources/{f}" in names, f
-    configs = read_build_description(str(fmus[1]), validate=True)
+    assert "sources/buildDescription.xml" not in names
+    for f in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
+        assert (tmp_path / "fmu" / "sources" / f).read_bytes() == (FMI_HEADER_DIR / f).read_bytes()
+    configs = read_model_description(str(fmus[1])).buildConfigurations
     assert configs[0].modelIdentifier == "VehicleNative"
     assert configs[0].sourceFileSets[0].sourceFiles == ["model.c", "fmi2.c"]
     binary = tmp_path / "fmu" / "binaries" / "linux64" / "VehicleNative.so"
@@ -187,6 +193,42 @@ def test_fmu_carries_sources_and_build_description(fmus, tmp_path):
     (tmp_path / "build").mkdir()
     build_platform_binary(tmp_path / "fmu", tmp_path / "build")
     assert binary.is_file()
+
+
+def test_function_prefix_renames_every_fmi_function(fmus, tmp_path):
+    """Compiled statically with -DFMI2_FUNCTION_PREFIX=VehicleNative_ (FMI 2.0.4 §2.1.1), every
+    FMI function carries the prefix and none is left unprefixed."""
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not installed")
+    with zipfile.ZipFile(fmus[1]) as z:
+        z.extractall(tmp_path)
+    src = tmp_path / "sources"
+    obj = tmp_path / "fmi2.o"
+    subprocess.run([cc, "-std=c99", "-c", "-DFMI2_FUNCTION_PREFIX=VehicleNative_", "-I", str(src),
+                    "-o", str(obj), str(src / "fmi2.c")], check=True)
+    defined = [line.split()[-1] for line in subprocess.run(
+        [nm, "--defined-only", str(obj)], capture_output=True, text=True).stdout.splitlines()
+        if " T " in line]
+    assert "VehicleNative_fmi2DoStep" in defined and "VehicleNative_fmi2Instantiate" in defined
+    assert not [name for name in defined if name.startswith("fmi2")], defined
+
+
+def test_binary_exports_the_fmi_functions_only(fmus, tmp_path):
+    """The shared library's dynamic symbols are the FMI 2.0 functions (the model's vehicle_*
+    functions are internal)."""
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not installed")
+    with zipfile.ZipFile(fmus[1]) as z:
+        z.extract("binaries/linux64/VehicleNative.so", tmp_path)
+    out = subprocess.run([nm, "-D", "--defined-only", str(tmp_path / "binaries" / "linux64" /
+                                                           "VehicleNative.so")],
+                         capture_output=True, text=True).stdout
+    names = [line.split()[-1] for line in out.splitlines() if line.split()[-2] in ("T", "W")]
+    assert {"fmi2Instantiate", "fmi2DoStep", "fmi2FreeInstance", "fmi2GetReal"} <= set(names)
+    assert all(name.startswith("fmi2") for name in names), names
 
 
 def test_sources_compile_without_warnings(fmus, tmp_path):

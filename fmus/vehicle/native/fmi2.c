@@ -15,7 +15,12 @@
  *   names the variable. Nothing here aborts the host;
  * - fmi2Instantiate takes parameter start values from <resources>/start_values.json when the FMU
  *   carries one (a copy made by `trainbridge export-ssp`), as if the host had set them; fmi2Reset
- *   returns to them. A file that cannot be read or applied fails fmi2Instantiate with a message.
+ *   returns to them. A file that cannot be read or applied fails fmi2Instantiate with a message;
+ * - fmi2DoStep requires currentCommunicationPoint to be the FMU's time (the startTime of
+ *   fmi2SetupExperiment, then the end of the previous step, within a relative 1e-9), as the
+ *   pythonfmu Vehicle does;
+ * - the live instances are registered: a call on a freed or foreign instance, or a second
+ *   fmi2FreeInstance, returns fmi2Error (or nothing) instead of touching freed memory.
  */
 #include <errno.h>
 #include <locale.h>
@@ -25,12 +30,19 @@
 #include <stdlib.h>
 #include <string.h>
 
+#ifdef _WIN32
+#include <windows.h>
+#else
+#include <pthread.h>
+#endif
+
 #include "fmi2Functions.h"
 #include "model.h"
 #include "vehicle_vars.h"
 
 #define H_DEFAULT 1e-3
 #define H_REL_TOL 1e-9
+#define TIME_REL_TOL 1e-9 /* a communication point is the FMU's time within this, times max(1 s, |t|) */
 #define STATE_MAGIC 0x54425645484e3031ULL /* "TBVEHN01" */
 #define START_VALUES_FILE "start_values.json"
 #define START_VALUES_MAX_BYTES 65536 /* the file of a car is about 1 kB */
@@ -48,6 +60,7 @@ typedef struct {
     int stale; /* parameters or inputs changed before initialization: outputs to refresh */
     int phase;
     double speed, x0, offsets[4];
+    double time; /* the FMU's time: startTime, then the end of the last step */
 } InstanceData;
 
 typedef struct {
@@ -83,6 +96,65 @@ static const fmi2ValueReference OUT_DISP[TB_N_FREE] = {BODY_X(body), BODY_X(bogi
                                                        BODY_X(bogie_2)};
 static const fmi2ValueReference OUT_ACC[TB_N_FREE] = {BODY_A(body), BODY_A(bogie_1),
                                                       BODY_A(bogie_2)};
+
+/* ---- live instances ------------------------------------------------------------------------- */
+
+#ifdef _WIN32
+static SRWLOCK registry_lock = SRWLOCK_INIT;
+#define LOCK() AcquireSRWLockExclusive(&registry_lock)
+#define UNLOCK() ReleaseSRWLockExclusive(&registry_lock)
+#else
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+#define LOCK() pthread_mutex_lock(&registry_lock)
+#define UNLOCK() pthread_mutex_unlock(&registry_lock)
+#endif
+static Instance **registry;
+static size_t registry_used, registry_size;
+
+static int registry_add(Instance *inst) {
+    int ok = 0;
+    LOCK();
+    if (registry_used == registry_size) {
+        size_t size = registry_size ? 2 * registry_size : 16;
+        Instance **grown = (Instance **)realloc(registry, size * sizeof(*grown));
+        if (grown) {
+            registry = grown;
+            registry_size = size;
+        }
+    }
+    if (registry_used < registry_size) {
+        registry[registry_used++] = inst;
+        ok = 1;
+    }
+    UNLOCK();
+    return ok;
+}
+
+static int registry_has(const Instance *inst) {
+    size_t i;
+    int found = 0;
+    if (!inst) return 0;
+    LOCK();
+    for (i = 0; i < registry_used && !found; i++) found = registry[i] == inst;
+    UNLOCK();
+    return found;
+}
+
+/* Remove inst; 1 if it was registered. */
+static int registry_remove(const Instance *inst) {
+    size_t i;
+    int found = 0;
+    LOCK();
+    for (i = 0; i < registry_used; i++) {
+        if (registry[i] == inst) {
+            registry[i] = registry[--registry_used];
+            found = 1;
+            break;
+        }
+    }
+    UNLOCK();
+    return found;
+}
 
 /* ---- logging and status ------------------------------------------------------------------- */
 
@@ -409,9 +481,11 @@ static int read_start_values(Instance *inst, const char *location) {
     return 0;
 }
 
+/* A call on an instance this library did not create, or has freed, returns fmi2Error (its logger
+ * went with it: nothing can be logged). */
 #define CHECK_INSTANCE(c)                         \
     Instance *inst = (Instance *)(c);             \
-    if (!inst) return fmi2Error
+    if (!registry_has(inst)) return fmi2Error
 
 /* ---- common functions --------------------------------------------------------------------- */
 
@@ -466,13 +540,18 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     restart_data(inst);
+    if (!registry_add(inst)) {
+        free(inst->name);
+        free(inst);
+        return NULL;
+    }
     log_message(inst, fmi2OK, "logAll", "instantiated (native C vehicle)");
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    if (!inst) return;
+    if (!registry_remove(inst)) return; /* NULL, never created here, or freed already */
     free(inst->name);
     free(inst);
 }
@@ -483,11 +562,12 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     CHECK_INSTANCE(c);
     (void)toleranceDefined;
     (void)tolerance;
-    (void)startTime;
     (void)stopTimeDefined;
     (void)stopTime;
     if (inst->d.phase != PHASE_INSTANTIATED)
         return error(inst, "fmi2SetupExperiment is allowed only after fmi2Instantiate");
+    if (!isfinite(startTime)) return error(inst, "startTime must be finite, got %g s", startTime);
+    inst->d.time = startTime;
     return fmi2OK;
 }
 
@@ -734,6 +814,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (!isfinite(currentCommunicationPoint))
         return error(inst, "currentCommunicationPoint must be finite, got %g s",
                      currentCommunicationPoint);
+    if (!(fabs(currentCommunicationPoint - d->time) <= TIME_REL_TOL * fmax(1.0, fabs(d->time))))
+        return error(inst, "currentCommunicationPoint %.17g s is not the FMU's time %.17g s "
+                     "(FMI 2.0 4.2.2: it must equal the end of the previous step)",
+                     currentCommunicationPoint, d->time);
     if (fabs(h - d->model.h) > H_REL_TOL * d->model.h) {
         char text[400];
         if (vehicle_set_step_size(&d->model, h, text, sizeof(text)))
@@ -745,6 +829,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     gather(d, IN_A, a, TB_N_WHEELSET);
     vehicle_step(&d->model, u, v, a);
     write_outputs(d, currentCommunicationPoint + h);
+    d->time = currentCommunicationPoint + h;
     return fmi2OK;
 }
 
