@@ -33,6 +33,7 @@ from __future__ import annotations
 import io
 import json
 import logging
+import os
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -238,11 +239,18 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
                                   n_contacts=layout.n_contacts)
     plan = vehicle_plan(study, vehicle)  # engine.vehicle_fmu and [train.fmus]
     out.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd_text(study, vehicle, bridge))
-        for name, params in component_parameters(study).items():
-            source = bridge if name == "bridge" else plan.paths[int(name[3:]) - 1]
-            z.writestr(f"resources/{name}.fmu", fmu_with_start_values(source, params))
+    # written under a temporary name beside `out`, then renamed: a reader never sees a partial
+    # archive, and a failure leaves the previous one in place
+    partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
+    try:
+        with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ssd_text(study, vehicle, bridge))
+            for name, params in component_parameters(study).items():
+                source = bridge if name == "bridge" else plan.paths[int(name[3:]) - 1]
+                z.writestr(f"resources/{name}.fmu", fmu_with_start_values(source, params))
+        os.replace(partial, out)
+    finally:
+        partial.unlink(missing_ok=True)
     logger.info("wrote %s", out)
     return out
 
