@@ -157,7 +157,7 @@ def test_build_cache_keeps_fmi2_and_fmi3_apart(tmp_path, monkeypatch):
 
 def test_fmi3_errors_are_typed_and_name_the_variable(fmu3_dir):
     """A bad parameter and a wrong communication point: FmiError naming the call and the cause
-    (pythonfmu3 reports them as fmi3Fatal); the instance can still be freed, and a new one runs."""
+    (fmi3Error through the FMU's guard); the instance can still be freed, and a new one runs."""
     from orchestrator.fmi.slaves import FmiError
 
     archive = FmuArchive(fmu3_dir / "Vehicle.fmu")
