@@ -56,3 +56,22 @@ def test_zip_entries_have_unix_file_modes(fmu_kinds, name):
             expected = 0o100755 if info.filename.endswith(".so") else 0o100644
             assert info.create_system == 3 and mode == expected, (info.filename, oct(mode))
             assert not info.filename.startswith(("binaries/win64/", "binaries/x86_64-windows/"))
+
+
+@pytest.mark.parametrize("name", ["Vehicle2", "Bridge3"])
+def test_guard_carries_no_path_of_the_build_machine(fmu_kinds, name):
+    """The guard finds libpython at run time: neither the build Python's library folder nor its
+    prefix is compiled into the FMU's binary, only the soname."""
+    import sysconfig
+
+    kind = _kind(fmu_kinds, name)
+    folder = "linux64" if kind.fmi == 2 else "x86_64-linux"
+    model_identifier, _ = kind.description()
+    with zipfile.ZipFile(kind.fmu) as z:
+        binary = z.read(f"binaries/{folder}/{model_identifier}.so")
+    for path in {sysconfig.get_config_var("LIBDIR"), sys.prefix, sys.base_prefix}:
+        if path:
+            assert path.encode() not in binary, path
+    soname = sysconfig.get_config_var("INSTSONAME")
+    if soname and ".so" in soname:
+        assert soname.encode() in binary
