@@ -45,6 +45,8 @@ __all__ = [
     "CouplingConfig",
     "OutputConfig",
     "EngineConfig",
+    "ContactConfig",
+    "CONTACT_MODELS",
     "CAR_PARAMETERS",
     "IRREGULARITY_CASES",
     "default_study_text",
@@ -74,6 +76,9 @@ PSD_NAMES: tuple[str, ...] = tuple(f"{family}-{level}" for family in PSD_FAMILIE
 REPRESENTATIONS = ("shf", "random-function")
 #: At least this many time steps per period of the shortest excited wavelength (docs/model.md).
 MAX_SPEED_KMH = 600.0
+
+#: ``[contact] model``: wheels on the rail (the paper's) or on nonlinear Hertz springs.
+CONTACT_MODELS = ("rigid", "hertz")
 
 #: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
 VEHICLE_FMU_CHOICES = ("auto", "native", "python")
@@ -256,6 +261,37 @@ class EngineConfig:
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    """The wheel–rail contact (``docs/model.md``).
+
+    ``model`` is ``"rigid"`` (every wheelset follows the rail, the paper's assumption) or
+    ``"hertz"`` (each wheelset has its own vertical and roll DOFs on two Hertz springs,
+    ``P = (δ/G)^{3/2}``, and may lift); ``G`` [m/N^{2/3}] is set directly or from the wheel radius
+    by Zhai's ``G = 4.57·10⁻⁸ R^{−0.149}``.
+    """
+
+    model: str = "rigid"
+    wheel_radius: float = 0.46
+    G: float | None = None
+
+    @property
+    def hertz(self) -> bool:
+        return self.model == "hertz"
+
+    @property
+    def hertz_constant(self) -> float:
+        """``G`` [m/N^{2/3}]: the set value, or Zhai's from ``wheel_radius``."""
+        from fmus.vehicle.hertz import hertz_constant
+
+        return self.G if self.G is not None else hertz_constant(self.wheel_radius)
+
+    def fmu_parameters(self) -> dict[str, float]:
+        """``{"G": ...}`` for a vehicle FMU under Hertz contact; empty under rigid contact (the
+        FMU's default ``G = 0`` is the rigid wheel, and FMUs without the parameter keep working)."""
+        return {"G": self.hertz_constant} if self.hertz else {}
+
+
+@dataclass(frozen=True)
 class Study:
     """A validated study. Build it with :func:`load_study` or :func:`study_from_dict`.
 
@@ -271,6 +307,7 @@ class Study:
     output: OutputConfig
     engine: EngineConfig
     data: Mapping[str, Any]
+    contact: ContactConfig = ContactConfig()
 
     @property
     def toml_text(self) -> str:
@@ -358,7 +395,7 @@ def _merge(base: dict, user: Mapping, prefix: str) -> None:
 
 
 def _optional_key(name: str) -> bool:
-    return name in ("bridge.n_modes", "car_types.base") or (
+    return name in ("bridge.n_modes", "car_types.base", "contact.G") or (
         name.startswith("car_types.") and name.endswith(".base"))
 
 
@@ -507,7 +544,8 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         reference = tomllib.loads(default_study_text())
         _merge(reference, data, prefix="")
         data = reference
-    sections = ("train", "car_types", "bridge", "track", "run", "coupling", "output", "engine")
+    sections = ("train", "car_types", "bridge", "track", "run", "coupling", "output", "engine",
+                "contact")
     for key in data:
         if key not in sections:
             raise StudyError(key, f"is not a known section (known: {list(sections)})")
@@ -515,12 +553,13 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     train = _train(data["train"], data["car_types"])
     bridge = _bridge(data["bridge"])
     track = _track(data["track"])
-    run = _run(data["run"], track, train)
+    contact = _contact(data["contact"])
+    run = _run(data["run"], track, train, contact)
     coupling = _coupling(data["coupling"])
     output = _output(data["output"], train.n_cars, bridge.n_spans)
     engine = _engine(data["engine"], train)
     return Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
-                 output=output, engine=engine, data=data)
+                 output=output, engine=engine, data=data, contact=contact)
 
 
 def _train(tr: Mapping, car_types: Mapping) -> TrainConfig:
@@ -620,19 +659,45 @@ def _track(tk: Mapping) -> TrackConfig:
     return track
 
 
-def _run(rn: Mapping, track: TrackConfig, train: TrainConfig) -> RunConfig:
-    """``[run]``: the step is shrunk to what the irregularity model admits at the speed."""
+def _contact(ct: Mapping) -> ContactConfig:
+    """``[contact]``: the contact model and its Hertz constant."""
+    G = ct.get("G")
+    return ContactConfig(
+        model=_choice(ct, "model", "contact", CONTACT_MODELS),
+        wheel_radius=_number(ct, "wheel_radius", "contact", low=0.0, high=10.0),
+        G=None if G is None else _number(ct, "G", "contact", low=0.0, high=1e-5),
+    )
+
+
+def _hertz_dt_max(train: TrainConfig, contact: ContactConfig) -> float:
+    """The longest step with :data:`STEPS_PER_PERIOD` steps per period of the stiffest car's
+    Hertz wheelset mode ``√(2 k_H / m_w) / 2π`` (about 160 Hz with the default data)."""
+    from fmus.vehicle.hertz import hertz_wheelset_frequency
+
+    f = max(hertz_wheelset_frequency(VehicleParams(**dict(car)), contact.hertz_constant)
+            for car in train.cars)
+    return 1.0 / (STEPS_PER_PERIOD * f)
+
+
+def _run(rn: Mapping, track: TrackConfig, train: TrainConfig,
+         contact: ContactConfig = ContactConfig()) -> RunConfig:
+    """``[run]``: the step is shrunk to what the irregularity model (and, under Hertz contact,
+    the wheelset's contact mode) admits at the speed."""
     dt_req = _number(rn, "dt", "run", low=0.0, high=0.1)
     dt = dt_req
+    limits = []
     if track.irregularity != "none":
-        dt_max = track.wavelength_min / (STEPS_PER_PERIOD * train.speed_m_s)
-        if dt_req > dt_max * (1 + 1e-12):
+        limits.append((track.wavelength_min / (STEPS_PER_PERIOD * train.speed_m_s),
+                       f"the shortest wavelength {track.wavelength_min} m at "
+                       f"{train.speed_kmh} km/h"))
+    if contact.hertz:
+        limits.append((_hertz_dt_max(train, contact), "the Hertz wheelset mode"))
+    for dt_max, reason in limits:
+        if dt > dt_max * (1 + 1e-12):
             factor = math.ceil(dt_req / dt_max - 1e-12)
             dt = dt_req / factor
-            logger.info(
-                "time step reduced from %g s to %g s (= dt/%d): the shortest wavelength %g m at "
-                "%g km/h needs at least %d steps per period", dt_req, dt, factor,
-                track.wavelength_min, train.speed_kmh, STEPS_PER_PERIOD)
+            logger.info("time step reduced from %g s to %g s (= dt/%d): %s needs at least %d "
+                        "steps per period", dt_req, dt, factor, reason, STEPS_PER_PERIOD)
     return RunConfig(
         dt=dt,
         dt_requested=dt_req,
