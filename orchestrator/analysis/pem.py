@@ -83,9 +83,10 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
     if not study.track.fields:
         return ("track.irregularity", "is 'none': PEM needs a random irregularity "
                                       "(vertical, alignment, cross-level or all)")
-    if not MonolithicEngine.linear_in_irregularity:
+    if not MonolithicEngine.linear_for(study):
         return ("engine", "the monolithic engine does not declare itself linear in the "
-                          "irregularity, so pseudo-excitation moments would not be exact")
+                          "irregularity for this study (e.g. [contact] model = 'hertz': a wheel "
+                          "may lift), so pseudo-excitation moments would not be exact")
     return None
 
 

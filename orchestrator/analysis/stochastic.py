@@ -739,16 +739,19 @@ def extreme_estimator(study: Study, method: str, extreme: str) -> str:
         engine's :attr:`~orchestrator.engines.base.Engine.linear_in_irregularity`, the
         declaration PEM relies on too).
     """
+    linear = engine_class("monolithic").linear_for(study)
     if extreme == "auto":
-        return "gaussian" if method == "pdem" and \
+        return "gaussian" if method == "pdem" and linear and \
             study.track.representation == "random-function" else "samples"
     if extreme == "gaussian":
         if method != "pdem":
             raise StudyError("extreme", "the Gaussian closure estimates the maximum from "
                                         "PDEM points; an MCS's own maxima are its estimate")
-        if not engine_class("monolithic").linear_in_irregularity:
+        if not linear:
             raise StudyError("extreme", "'gaussian' needs a model linear in the irregularity, "
-                                        "and the monolithic engine does not declare it")
+                                        "and the monolithic engine does not declare it for "
+                                        "this study (e.g. [contact] model = 'hertz': a wheel "
+                                        "may lift)")
     return extreme
 
 

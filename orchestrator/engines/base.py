@@ -58,7 +58,10 @@ class Engine(ABC):
         callers pass ``fmu_dir``).
     ``linear_in_irregularity`` : bool (class attribute, default False)
         True when the response is linear in the irregularity with sample-independent
-        matrices (what ``trainbridge pem`` needs).
+        matrices (what ``trainbridge pem`` needs), for the studies :meth:`linear_for` accepts.
+    ``linear_for(cls, study)`` : classmethod
+        Whether this engine's equations are linear in the irregularity for ``study`` (default:
+        ``linear_in_irregularity``); an engine with nonlinear options says which studies are.
     ``close(self)``
         Release what ``__init__`` or a run acquired (FMU instances, temporary folders); the
         default has nothing to release. An engine is a context manager that closes itself.
@@ -68,6 +71,11 @@ class Engine(ABC):
     supports_batch: ClassVar[bool] = False
     runs_fmus: ClassVar[bool] = False
     linear_in_irregularity: ClassVar[bool] = False
+
+    @classmethod
+    def linear_for(cls, study: Study) -> bool:
+        """Whether the response to ``study`` is linear in the irregularity (see the class)."""
+        return cls.linear_in_irregularity
 
     @abstractmethod
     def run(self, irregularity=None, progress: Progress | None = None) -> RunResult:

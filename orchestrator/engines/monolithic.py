@@ -27,6 +27,16 @@ Newmark average acceleration turns each step into ``S(t_{n+1}) [x; q] = rhs``. T
 with per-car constants ``A_i = K_v + a0 M_v + a1 C_v``, ``B_i = K_vw + a1 C_vw``,
 ``E_i = −σ (K_fv + a1 C_fv) A_i⁻¹`` and ``G_i = a0 W − σ (K_fw + a1 C_fw) − E_i B_i``: a step costs
 one dense solve of the bridge's size.
+
+Under ``[contact] model = "hertz"`` the car's matrices are those of
+:func:`fmus.vehicle.hertz.hertz_car_matrices` (23 free DOFs: the wheelsets' roll and vertical
+motion join the car, linear springs ``k_H`` stand for the contacts, and ``W`` keeps only the
+lateral ``m_w`` that follows the rail), and each step adds the Hertz remainder ``N(δ)`` of the
+eight wheels of every car to both sides: ``L N`` on the car, ``U N`` on the rail. The step
+matrix does not depend on ``N``, so it is factorised once and ``N`` found by a fixed-point
+(chord) iteration over the whole batch, each iteration one solve with the factors, until no wheel
+force moves by more than ``CHORD_TOLERANCE · P₀`` (the iteration counts are in
+:attr:`MonolithicEngine.chord_iterations`).
 """
 
 from __future__ import annotations
@@ -36,9 +46,12 @@ import time
 from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.linalg
 
 from fmus.bridge.kernel import BridgeKernel, BridgeParams
 from fmus.newmark import NewmarkCoefficients
+from fmus.vehicle.hertz import CHORD_MAX_ITERATIONS, CHORD_TOLERANCE, hertz_car_matrices, \
+    hertz_force
 from fmus.vehicle.matrices import DOF_NAMES, vehicle_matrices
 from fmus.vehicle.params import VehicleParams
 
@@ -103,6 +116,11 @@ class MonolithicEngine(Engine):
     #: what ``trainbridge pem`` relies on, and checks by superposition on every run.
     linear_in_irregularity = True
 
+    @classmethod
+    def linear_for(cls, study: Study) -> bool:
+        """Linear unless the wheels stand on Hertz springs (nonlinear, and a wheel may lift)."""
+        return cls.linear_in_irregularity and not study.contact.hertz
+
     def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024):
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size}")
@@ -122,8 +140,15 @@ class MonolithicEngine(Engine):
     def _assemble(self):
         c = self.coefficients
         cars = [VehicleParams(**dict(car)) for car in self.study.train.cars]
-        mats = [vehicle_matrices(p) for p in cars]
+        self.hertz = self.study.contact.hertz
+        if self.hertz:
+            G = self.study.contact.hertz_constant
+            mats = [hertz_car_matrices(p, G) for p in cars]
+        else:
+            mats = [vehicle_matrices(p) for p in cars]
         self.vehicle = mats
+        self.n_free = mats[0].M.shape[0]
+        self.chord_iterations = np.zeros(0, dtype=int)
         stack = lambda name: np.stack([getattr(m, name) for m in mats])  # noqa: E731
         self.M_v, self.C_v, self.K_v = stack("M"), stack("C"), stack("K")
         self.K_vw, self.C_vw = stack("K_vw"), stack("C_vw")
@@ -146,6 +171,16 @@ class MonolithicEngine(Engine):
         self.sigma_Cfw = sig * self.C_fw
         self.sigma_Cfv = sig * self.C_fv
         self.sigma_fst = _SIGMA[None, :] * self.f_static
+        if self.hertz:
+            self.e_x, self.e_u = stack("e_x"), stack("e_u")  # (n_cars, 8, 23), (n_cars, 8, 12)
+            self.L_N, self.U_N, self.F_N = stack("L"), stack("U"), stack("F_N")
+            self.G_h = np.array([m.G for m in mats])[:, None, None]
+            self.P0 = np.array([m.P0 for m in mats])[:, None, None]
+            self.delta0 = np.array([m.delta0 for m in mats])[:, None, None]
+            self.k_H = np.array([m.k_H for m in mats])[:, None, None]
+            self.J_N = self.U_N - self.E @ self.L_N  # (n_cars, 12, 8): bridge load per unit N
+            self.eA = self.e_x @ self.A_inv  # (n_cars, 8, 23)
+            self.AL = self.A_inv @ self.L_N  # (n_cars, 23, 8)
 
         params = BridgeParams(**self.study.bridge.fmu_parameters())
         self.bridge = BridgeKernel(params, n_contacts=self.layout.n_contacts, h=self.grid.h)
@@ -264,7 +299,10 @@ class MonolithicEngine(Engine):
         n_batch = len(irregularities)
         nc, nb = self.n_cars, self.n_b
         rec = _Recording(channels, self.catalogue, grid.n_points, n_batch)
-        x = np.zeros((nc, 15, n_batch))
+        x = np.zeros((nc, self.n_free, n_batch))
+        hertz = self.hertz
+        N = np.zeros((nc, 8, n_batch)) if hertz else None
+        iterations = np.zeros(grid.n_steps, dtype=int)
         xd = np.zeros_like(x)
         xa = np.zeros_like(x)
         q = np.zeros((nb, n_batch))
@@ -290,8 +328,11 @@ class MonolithicEngine(Engine):
         irr = at(0)
         r, vr1 = irr[0], irr[1]
         f0 = -(self.K_vw @ r) - (self.C_vw @ vr1)
+        if hertz:
+            N[:] = self._remainder(self.delta0 - self.e_u @ r)
+            f0 = f0 + self.L_N @ N
         xa[:] = np.linalg.solve(self.M_v, f0)
-        self._record(rec, 0, x, xa, q, qa, None, irr, xd, qd)
+        self._record(rec, 0, x, xa, q, qa, None, irr, xd, qd, N)
 
         for n in range(grid.n_steps):
             k = n + 1
@@ -307,7 +348,11 @@ class MonolithicEngine(Engine):
                          - self.C_vw @ vr1)
                 q_new = np.linalg.solve(self.K_hat_b,
                                         c.history_load(self.M_b, self.C_b, q, qd, qa))
+                if hertz:
+                    rhs_v += self.L_N @ N
                 x_new = self.A_inv @ rhs_v
+                if hertz:
+                    iterations[n] = self._chord_off_bridge(x_new, N, r)
             else:
                 # the history vectors are needed apart here (the contact rows act on each, and
                 # the wheel loads on the vehicle's), so they are summed here, once, in the
@@ -321,22 +366,73 @@ class MonolithicEngine(Engine):
                 R_hc = (R2 @ hc_b).reshape(nc, 12, n_batch)
                 R_hm = (R2 @ hm_b).reshape(nc, 12, n_batch)
                 rhs_v += self.C_vw @ R_hc
+                if hertz:
+                    rhs_v += self.L_N @ N
                 w = (self.sigma_fst[:, :, None] + self.sigma_Kfw @ r + self.sigma_Cfw @ vr1
                      - self.W_diag[:, :, None] * (v2r2 - R_hm)
                      - self.sigma_Cfv @ hc_v - self.sigma_Cfw @ R_hc
                      - self.E @ rhs_v)
+                if hertz:
+                    w += self.U_N @ N
                 rhs_q = R2.T @ w.reshape(-1, n_batch) + self.M_b @ hm_b + self.C_b @ hc_b
                 S = self.K_hat_b + R2.T @ (self.G @ R).reshape(-1, nb)
-                q_new = np.linalg.solve(S, rhs_q)
+                if hertz:
+                    lu = scipy.linalg.lu_factor(S, check_finite=False)
+                    q_new = scipy.linalg.lu_solve(lu, rhs_q, check_finite=False)
+                else:
+                    q_new = np.linalg.solve(S, rhs_q)
                 x_new = self.A_inv @ (rhs_v - self.B @ (R2 @ q_new).reshape(nc, 12, n_batch))
+                if hertz:
+                    iterations[n] = self._chord_on_bridge(x_new, q_new, N, r, R, R2, lu)
             c.update(x_new, x, xd, xa)
             c.update(q_new, q, qd, qa)
-            self._record(rec, k, x, xa, q, qa, R, irr, xd, qd)
+            self._record(rec, k, x, xa, q, qa, R, irr, xd, qd, N)
             if progress is not None and (k % 100 == 0 or k == grid.n_steps):
                 progress(k * n_batch)
+        self.chord_iterations = iterations
         return rec
 
-    def _record(self, rec, k, x, xa, q, qa, R, irr, xd, qd):
+    # ------------------------------------------------------------------ Hertz contact
+
+    def _remainder(self, delta):
+        """``N = P(δ) − P₀ − k_H (δ − δ0)`` per wheel, shape (n_cars, 8, n_batch)."""
+        return hertz_force(delta, self.G_h) - self.P0 - self.k_H * (delta - self.delta0)
+
+    def _chord_off_bridge(self, x_new, N, r):
+        """Fixed-point iteration of ``N`` with the rail on rigid ground (``u = r``); in place."""
+        tol = CHORD_TOLERANCE * self.P0.min()
+        for it in range(1, CHORD_MAX_ITERATIONS + 1):
+            dN = self._remainder(self.delta0 - self.e_x @ x_new - self.e_u @ r) - N
+            N += dN
+            x_new += self.AL @ dN
+            if np.max(np.abs(dN)) <= tol:
+                return it
+        raise RuntimeError(f"the Hertz contact iteration did not converge in "
+                           f"{CHORD_MAX_ITERATIONS} iterations")
+
+    def _chord_on_bridge(self, x_new, q_new, N, r, R, R2, lu):
+        """Fixed-point iteration of ``N`` coupled through the deck; ``x_new, q_new, N`` in place.
+
+        A change ``ΔN`` of the remainder moves the deck by ``S⁻¹ Rᵀ J_N ΔN`` and the car by
+        ``A⁻¹ (L ΔN − B R Δq)`` (the step is linear in ``N`` with the factorised matrix ``S``).
+        """
+        nc, nb = self.n_cars, self.n_b
+        n_batch = x_new.shape[-1]
+        tol = CHORD_TOLERANCE * self.P0.min()
+        for it in range(1, CHORD_MAX_ITERATIONS + 1):
+            u = (R2 @ q_new).reshape(nc, 12, n_batch) + r
+            dN = self._remainder(self.delta0 - self.e_x @ x_new - self.e_u @ u) - N
+            N += dN
+            if np.max(np.abs(dN)) <= tol:
+                return it
+            dq = scipy.linalg.lu_solve(lu, R2.T @ (self.J_N @ dN).reshape(-1, n_batch),
+                                       check_finite=False)
+            q_new += dq
+            x_new += self.AL @ dN - self.A_inv @ (self.B @ (R2 @ dq).reshape(nc, 12, n_batch))
+        raise RuntimeError(f"the Hertz contact iteration did not converge in "
+                           f"{CHORD_MAX_ITERATIONS} iterations")
+
+    def _record(self, rec, k, x, xa, q, qa, R, irr, xd, qd, N=None):
         data = rec.data
         if rec.bridge:
             mon_q = self.monitor_rows @ q  # (3, n_spans, n_batch): z, y, roll
@@ -358,5 +454,7 @@ class MonolithicEngine(Engine):
                 ua = (R2 @ qa).reshape(shape) + v2r2
             F = (self.f_static[:, :, None] + self.K_fv @ x + self.C_fv @ xd + self.K_fw @ u
                  + self.C_fw @ ud + (self.inertia_sign * self.inertia)[:, :, None] * ua)
+            if N is not None:
+                F += self.F_N @ N
             for row, car, j in rec.forces:
                 data[row, k] = F[car, j]
