@@ -11,6 +11,13 @@ other channel. Names, per car ``i`` and wheelset ``k``:
     (positive when a wheel is unloaded; its extreme value is one-sided, ``max_t``);
 ``car{i}.wheelset{k}.lateral_force`` [N]
     wheelset lateral force ``|ΣY| = |Fy|``;
+``car{i}.wheelset{k}.Fz_left``, ``car{i}.wheelset{k}.Fz_right`` [N]
+    the left (``+b``) and right wheel load ``P_L``, ``P_R`` (positive down);
+``car{i}.wheelset{k}.contact_loss`` [-]
+    the fraction of the passage, up to each time, in which a wheel of the wheelset has no load
+    (``P_j ≤`` :data:`LIFT_TOLERANCE` ``· P_0``): under Hertz contact a lifted wheel, under rigid
+    contact a wheel the model pulls down; its extreme value (one-sided, the final value) is the
+    fraction of the whole passage;
 ``car{i}.body.sperling_z``, ``car{i}.body.sperling_y`` [-]
     Sperling ride index ``W_z`` of the vertical and lateral car-body acceleration;
 ``car{i}.body.comfort`` [-]
@@ -23,7 +30,10 @@ centre. Moments of the two contact forces about the wheelset centre equal ``Mx``
 
     b (P_R − P_L) + r_0 (Q_L + Q_R) = Mx,     P_L + P_R = Fz,     Q_L + Q_R = Fy
 
-hence ``P_{L,R} = Fz/2 ∓ (Mx − r_0 Fy) / (2b)``. How ``Fy`` is shared between the wheels is not
+hence ``P_{L,R} = Fz/2 ∓ (Mx − r_0 Fy) / (2b)``. Under Hertz contact the model's own wheel
+forces are at ``±b`` with the lateral force at the wheelset centre, ``Mx = b (P_R − P_L)``
+exactly, so its context has ``r_0 = 0`` and clips the round-off of a lifted wheel's ``P = 0``
+(``IndexContext.from_study``): ``ΔP/P`` is then exactly 1 where a wheel lifts. How ``Fy`` is shared between the wheels is not
 determined by statics (the model has no creep law): each wheel is given half, ``Q_L = Q_R = Fy/2``.
 ``P_0 = g (m_c/4 + m_t/2 + m_w) / 2`` is the static wheel load of the car's parameters.
 
@@ -85,7 +95,13 @@ _WHEELSET_INDICES = (
     ("Q_over_P", "1", "derailment quotient max_j |Q_j|/P_j over the two wheels"),
     ("unloading", "1", "wheel unloading ratio max_j (P_0 - P_j)/P_0 over the two wheels"),
     ("lateral_force", "N", "wheelset lateral force |Fy| (sum over both wheels)"),
+    ("Fz_left", "N", "left wheel load P_L (contact at +b), positive down"),
+    ("Fz_right", "N", "right wheel load P_R (contact at -b), positive down"),
+    ("contact_loss", "1", "fraction of the passage so far with a wheel unloaded (P_j <= 0)"),
 )
+#: A wheel counts as lifted when its load is at most this fraction of ``P_0`` (the round-off of
+#: a Hertz wheel's ``P = 0`` recovered from ``Fz`` and ``Mx``).
+LIFT_TOLERANCE = 1e-9
 _BODY_INDICES = (
     ("sperling_z", "1", "Sperling ride index W_z of the vertical acceleration (running window)"),
     ("sperling_y", "1", "Sperling ride index W_z of the lateral acceleration (running window)"),
@@ -121,7 +137,7 @@ _FIXED_LIMITS: dict[str, tuple[tuple[str, float], ...]] = {
 }
 
 #: Indices whose extreme value is the one-sided ``max_t X`` (the others: ``max_t |X|``).
-_ONE_SIDED = ("unloading",)
+_ONE_SIDED = ("unloading", "contact_loss")
 
 
 def _split(name: str) -> tuple[int, str, int | None, str] | None:
@@ -209,9 +225,12 @@ class IndexContext:
     static_wheel_load : tuple of float, shape (n_cars,)
         ``P_0`` of every car [N].
     wheel_radius : float
-        ``r_0`` [m], the height of the wheelset centre above the contacts.
+        ``r_0`` [m], the height of the wheelset centre above the contacts (0 under Hertz
+        contact, whose lateral force acts at the wheelset centre).
     window : float
         Running RMS window [s].
+    no_pull : bool
+        The wheel loads cannot be negative (Hertz contact): clip the round-off at 0.
     """
 
     dt: float
@@ -219,6 +238,14 @@ class IndexContext:
     static_wheel_load: tuple[float, ...]
     wheel_radius: float = WHEEL_RADIUS_M
     window: float = WINDOW_S
+    no_pull: bool = False
+
+    def wheel_loads(self, car: int, Fz, Fy, Mx):
+        """``(P_L, P_R)`` of a wheelset of car ``car`` (1-based) from its resultant."""
+        p_l, p_r = wheel_loads(Fz, Fy, Mx, self.half_span[car - 1], self.wheel_radius)
+        if self.no_pull:
+            p_l, p_r = np.maximum(p_l, 0.0), np.maximum(p_r, 0.0)
+        return p_l, p_r
 
     @classmethod
     def from_study(cls, study) -> "IndexContext":
@@ -228,7 +255,8 @@ class IndexContext:
                    half_span=tuple(float(c["b"]) for c in cars),
                    static_wheel_load=tuple(
                        0.5 * float(c["g"]) * (float(c["m_c"]) / 4 + float(c["m_t"]) / 2
-                                              + float(c["m_w"])) for c in cars))
+                                              + float(c["m_w"])) for c in cars),
+                   **({"wheel_radius": 0.0, "no_pull": True} if study.contact.hertz else {}))
 
 
 # --------------------------------------------------------------------------------------------
@@ -460,11 +488,25 @@ def compute_indices(names: Sequence[str], histories: Mapping[str, np.ndarray],
             raise KeyError(f"{name}: the train has {len(context.half_span)} cars")
         b = context.half_span[car - 1]
         inputs = [np.asarray(histories[c], dtype=float) for c in index_inputs(name)]
-        if suffix == "Q_over_P":
-            out[name] = derailment_quotient(*inputs, b, context.wheel_radius)
-        elif suffix == "unloading":
-            out[name] = unloading_ratio(*inputs, b, context.static_wheel_load[car - 1],
-                                        context.wheel_radius)
+        if suffix in ("Q_over_P", "unloading", "Fz_left", "Fz_right", "contact_loss"):
+            p_l, p_r = context.wheel_loads(car, *inputs)
+            p0 = context.static_wheel_load[car - 1]
+            if suffix == "Q_over_P":
+                q = 0.5 * np.abs(inputs[1])
+
+                def ratio(p):  # a lifted wheel: 0 without lateral force, else unbounded
+                    return np.divide(q, p, out=np.where(q > 0, np.inf, 0.0), where=p > 0)
+
+                out[name] = np.maximum(ratio(p_l), ratio(p_r))
+            elif suffix == "unloading":
+                out[name] = (p0 - np.minimum(p_l, p_r)) / p0
+            elif suffix == "Fz_left":
+                out[name] = p_l
+            elif suffix == "Fz_right":
+                out[name] = p_r
+            else:
+                lifted = np.minimum(p_l, p_r) <= LIFT_TOLERANCE * p0
+                out[name] = np.cumsum(lifted, axis=-1) / lifted.shape[-1]
         elif suffix == "lateral_force":
             out[name] = np.abs(inputs[0])
         elif suffix == "sperling_z":
@@ -492,7 +534,7 @@ def index_limits(name: str, context: IndexContext | None = None
             return ()
         axle_kn = 2.0 * context.static_wheel_load[car - 1] / 1e3
         return (("EN 14363 lateral force 10 + P/3 kN", 1e3 * (10.0 + axle_kn / 3.0)),)
-    return _FIXED_LIMITS[suffix]
+    return _FIXED_LIMITS.get(suffix, ())
 
 
 def peak_over_passage(name: str, values: np.ndarray) -> np.ndarray:

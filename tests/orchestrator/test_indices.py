@@ -143,14 +143,18 @@ def test_static_train_has_zero_indices():
     names = [n for n in indices.index_catalogue(1) if ".wheelset" in n]
     out = indices.compute_indices(names, hist, ctx)
     for name in names:
-        np.testing.assert_allclose(out[name], 0.0, atol=1e-12, err_msg=name)
+        if name.endswith(("Fz_left", "Fz_right")):  # at rest each wheel carries P_0
+            np.testing.assert_allclose(out[name], ctx.static_wheel_load[0], rtol=1e-12,
+                                       err_msg=name)
+        else:
+            np.testing.assert_allclose(out[name], 0.0, atol=1e-12, err_msg=name)
     # the static wheel load the indices use is the kernel's
     assert ctx.static_wheel_load[0] == pytest.approx(0.5 * forces[2, 0], rel=1e-12)
 
 
 def test_catalogue_and_inputs():
     cat = indices.index_catalogue(2)
-    assert len(cat) == 2 * (4 * 3 + 3)
+    assert len(cat) == 2 * (4 * 6 + 3)  # 6 wheelset indices, 3 body indices per car
     assert indices.index_inputs("car2.wheelset3.Q_over_P") == (
         "car2.wheelset3.Fz", "car2.wheelset3.Fy", "car2.wheelset3.Mx")
     assert indices.index_inputs("car1.body.comfort") == ("car1.body.ay", "car1.body.az")
