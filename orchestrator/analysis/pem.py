@@ -83,6 +83,9 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
     if not study.track.fields:
         return ("track.irregularity", "is 'none': PEM needs a random irregularity "
                                       "(vertical, alignment, cross-level or all)")
+    if study.track.profile:
+        return ("track.profile", "adds a deterministic profile; PEM gives the moments of the "
+                                 "zero-mean random irregularity only")
     if not MonolithicEngine.linear_for(study):
         return ("engine", "the monolithic engine does not declare itself linear in the "
                           "irregularity for this study (e.g. [contact] model = 'hertz': a wheel "

@@ -739,7 +739,7 @@ def extreme_estimator(study: Study, method: str, extreme: str) -> str:
         engine's :attr:`~orchestrator.engines.base.Engine.linear_in_irregularity`, the
         declaration PEM relies on too).
     """
-    linear = engine_class("monolithic").linear_for(study)
+    linear = engine_class("monolithic").linear_for(study) and not study.track.profile
     if extreme == "auto":
         return "gaussian" if method == "pdem" and linear and \
             study.track.representation == "random-function" else "samples"

@@ -186,6 +186,7 @@ class TrackConfig:
     representation: str = "random-function"
     wavenumbers: int = 150
     wavenumber_spacing: str = "log-linear"
+    profile: str = ""
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -651,6 +652,7 @@ def _track(tk: Mapping) -> TrackConfig:
                             integer=True),
         wavenumber_spacing=_choice(tk, "wavenumber_spacing", "track",
                                    ("log-linear", "log", "omega")),
+        profile=_profile(tk),
     )
     if track.wavelength_max <= track.wavelength_min:
         raise StudyError("track.wavelength_max",
@@ -677,6 +679,24 @@ def _hertz_dt_max(train: TrainConfig, contact: ContactConfig) -> float:
     f = max(hertz_wheelset_frequency(VehicleParams(**dict(car)), contact.hertz_constant)
             for car in train.cars)
     return 1.0 / (STEPS_PER_PERIOD * f)
+
+
+def _profile(tk: Mapping) -> str:
+    """``track.profile``: a measured-geometry file, read and checked here (line and column of a
+    malformed one named), or ``""``."""
+    from track.profile import ProfileError, read_profile
+
+    path = tk.get("profile", "")
+    if not isinstance(path, str):
+        raise StudyError("track.profile", f"must be a file name (a string), got {path!r}")
+    if path:
+        try:
+            read_profile(path)
+        except ProfileError as exc:
+            raise StudyError("track.profile", str(exc)) from None
+        except OSError as exc:
+            raise StudyError("track.profile", f"cannot be read: {exc}") from None
+    return path
 
 
 def _run(rn: Mapping, track: TrackConfig, train: TrainConfig,

@@ -63,8 +63,45 @@ def irregularity_model(study: Study):
     if tk.representation == "random-function":
         from pdem.random_function import RandomFunctionModel
 
-        return RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
+        model = RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
+    if tk.profile:
+        from track.profile import read_profile
+
+        return ProfiledModel(model, read_profile(tk.profile))
     return model
+
+
+class ProfiledModel:
+    """A random irregularity model with a measured profile added to every sample.
+
+    A measured defect on a random track: ``sample(θ)`` is the model's sample plus the profile
+    (deterministic, unmodulated). Every other attribute is the model's.
+    """
+
+    def __init__(self, model, profile):
+        self.model = model
+        self.profile = profile
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def sample(self, point):
+        return _SumOfIrregularities(self.model.sample(point), self.profile)
+
+
+class _SumOfIrregularities:
+    """``evaluate`` and ``evaluate_moving`` of two irregularities, summed."""
+
+    def __init__(self, first, second):
+        self.parts = (first, second)
+
+    def evaluate(self, x):
+        a, b = (p.evaluate(x) for p in self.parts)
+        return tuple(u + w for u, w in zip(a, b))
+
+    def evaluate_moving(self, x0, dx, n_points):
+        a, b = (p.evaluate_moving(x0, dx, n_points) for p in self.parts)
+        return tuple(u + w for u, w in zip(a, b))
 
 
 def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
@@ -85,6 +122,8 @@ def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
     model = irregularity_model(study)
     if model is None:
         return None
+    if isinstance(model, ProfiledModel):  # PEM refuses a profile (pem_refusal); its random part
+        model = model.model
     base = getattr(model, "base", model)
     return RandomFunctionModel(base, study.track.wavenumbers if n_wavenumbers is None
                                else int(n_wavenumbers), study.track.wavenumber_spacing)
@@ -105,8 +144,14 @@ def irregularity_sample(study: Study, seed: int | None = None,
 
     Returns
     -------
-    pdem.irregularity.TrackIrregularity or None
+    pdem.irregularity.TrackIrregularity or track.profile.TrackProfile or None
+        The study's measured profile (``track.profile``) if it names one: deterministic, it
+        takes the place of a random sample.
     """
+    if study.track.profile:
+        from track.profile import read_profile
+
+        return read_profile(study.track.profile)
     model = irregularity_model(study)
     if model is None:
         return None

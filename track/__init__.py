@@ -1,0 +1,1 @@
+"""Track geometry: what the wheels roll on (measured profiles, :mod:`track.profile`)."""
