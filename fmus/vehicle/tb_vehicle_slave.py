@@ -23,6 +23,18 @@ Behaviour at the FMI boundary:
   unchanged.
 - ``_get_fmu_state``/``_set_fmu_state`` copy the whole NumPy state (variable table and kernel
   state), so a master with rollback (``--handle-state``) can iterate a step.
+- The parameter ``delta0`` [m], each wheel's static compression, chooses the contact: 0 (the
+  default) keeps every wheelset on the rail (rigid contact, the paper's); ``delta0 > 0`` stands
+  each wheel on a Hertz spring ``P = (δ/G)^{3/2}`` with ``G = delta0 / P₀^{2/3}``
+  (:mod:`fmus.vehicle.hertz`; ``G`` itself has the unit m/N^(2/3), which FMI's integer unit
+  exponents cannot state): the wheelsets' roll and vertical motion
+  become the car's own DOFs, the wheel forces out are the Hertz forces, and ``wheelset[k].m``
+  and ``.J`` (the mass a carrier holds at the contact) are 0. Under Hertz contact a
+  communication step longer than a twentieth of the period of the wheelset's contact mode, ``√(2 k_H / m_w) / 2π``, 162 Hz with the default data) is split
+  into equal sub-steps, the rail motion interpolated linearly between the step's start and end.
+- ``wheelset[k].Fz_left`` and ``.Fz_right`` are the wheel loads at ``y = ±b`` (under rigid
+  contact ``Fz/2 ∓ Mx/(2b)``, which may be negative), ``wheelset[k].contact`` 1 while both
+  wheels carry load and 0 once one has none.
 """
 
 from __future__ import annotations
@@ -38,6 +50,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 try:  # inside the FMU: the bundled private copy (a name no other FMU or host uses)
     from tb_vehicle_lib.vehicle.kernel import VehicleModel
+    from tb_vehicle_lib.vehicle.hertz import (HertzVehicleModel, hertz_wheelset_frequency,
+                                              static_wheel_load)
     from tb_vehicle_lib.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET,
                                                  WHEEL_FORCE_NAMES, WHEELSET_MOTION_NAMES,
                                                  vehicle_matrices)
@@ -48,6 +62,8 @@ except ModuleNotFoundError as exc:  # in-process, from the source tree
     if not (exc.name or "").startswith("tb_vehicle_lib"):
         raise
     from fmus.vehicle.kernel import VehicleModel
+    from fmus.vehicle.hertz import (HertzVehicleModel, hertz_wheelset_frequency,
+                                    static_wheel_load)
     from fmus.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET, WHEEL_FORCE_NAMES,
                                        WHEELSET_MOTION_NAMES, vehicle_matrices)
     from fmus.vehicle.params import TRAILER, VehicleParams
@@ -124,6 +140,14 @@ _BODY_LABELS = {"body": "car body", "bogie[1]": "front bogie", "bogie[2]": "rear
 _BODIES = tuple((body, _BODY_LABELS[body]) for body in BODY_NAMES)
 
 _H_REL_TOL = 1e-9
+#: Under Hertz contact, at least this many (sub-)steps per period of the wheelset's contact mode.
+_HERTZ_STEPS_PER_PERIOD = 20
+#: Per-wheelset contact outputs after the body motions in the output buffer.
+_CONTACT_OUTPUTS = (
+    ("Fz_left", "wheel load of the left wheel (contact at +b), positive down [N]"),
+    ("Fz_right", "wheel load of the right wheel (contact at -b), positive down [N]"),
+    ("contact", "1 while both wheels carry load, 0 once one has lifted [1]"),
+)
 _H_DEFAULT = 1e-3
 #: FMI version of this adapter (3 in the copy that fmus/build.py derives for FMI 3.0)
 FMI_VERSION = 2
@@ -143,6 +167,10 @@ def _variables(params: VehicleParams):
     variables.append(
         Variable("x0", "parameter", 0.0, "position of the car's front end at t = 0 [m]")
     )
+    variables.append(Variable("delta0", "parameter", 0.0,
+                              "static compression of each wheel on its Hertz spring, "
+                              "P = (delta/G)^1.5 with G = delta0/P0^(2/3); 0: rigid contact "
+                              "(every wheelset follows the rail) [m]"))
     for k in range(1, 5):
         for suffix, meaning in _INPUTS:
             variables.append(Variable(f"wheelset[{k}].{suffix}", "input", 0.0, meaning))
@@ -165,6 +193,10 @@ def _variables(params: VehicleParams):
                                   "mass of the wheelset [kg]", initial="calculated"))
         variables.append(Variable(f"wheelset[{k}].J", "output", params.J_wx,
                                   "roll inertia of the wheelset [kg m2]", initial="calculated"))
+        for suffix, meaning in _CONTACT_OUTPUTS:
+            start = 1.0 if suffix == "contact" else 0.5 * m.f_static[3 * (k - 1) + 2]
+            variables.append(Variable(f"wheelset[{k}].{suffix}", "output", start, meaning,
+                                      initial="calculated"))
     for body, label in _BODIES:
         for disp, _, meaning, _ in _BODY_MOTIONS:
             variables.append(Variable(f"{body}.{disp}", "output", 0.0, f"{label}: {meaning}",
@@ -177,6 +209,7 @@ def _variables(params: VehicleParams):
     outputs += [f"wheelset[{k}].{s}" for k in range(1, 5) for s, _ in _FORCES_S]
     outputs += [f"{body}.{m[0]}" for body, _ in _BODIES for m in _BODY_MOTIONS]
     outputs += [f"{body}.{m[1]}" for body, _ in _BODIES for m in _BODY_MOTIONS]
+    outputs += [f"wheelset[{k}].{s}" for k in range(1, 5) for s, _ in _CONTACT_OUTPUTS]
     return variables, inputs, outputs
 
 
@@ -195,7 +228,11 @@ class Vehicle(TableAccess, Fmi2Slave):
         self.author = "trainbridge"
         self.description = (
             "One rail car (body + 2 bogies, 15 DOF) on four wheelsets that follow the rail; "
-            "outputs the wheel forces on the rail (Yu, Mao, Guo & Guo 2016)"
+            "outputs the wheel forces on the rail (Yu, Mao, Guo & Guo 2016). With delta0 > 0 "
+            "each wheel stands on a Hertz spring (the wheelsets get roll and vertical DOFs and "
+            "may lift); a communication step longer than 1/20 of the period of the wheelset's "
+            "contact mode is then split into equal sub-steps, the rail motion interpolated "
+            "linearly over the step"
         )
         # 1 ms: the step of every study; the Newmark step is unconditionally stable, and 1 ms
         # resolves the car's modes (the highest, bogie lateral, 15 Hz) with > 60 steps a period.
@@ -209,6 +246,7 @@ class Vehicle(TableAccess, Fmi2Slave):
         self._param_idx = t.slice(self._param_names)
         self._speed_i = t.index["speed"]
         self._x0_i = t.index["x0"]
+        self._delta0_i = t.index["delta0"]
         self._in_idx = t.slice(inputs)
         self._out_idx = t.slice(outputs)
         self._in = np.zeros(self._in_idx.size)
@@ -218,6 +256,8 @@ class Vehicle(TableAccess, Fmi2Slave):
         self._x_w = self._out[0:4]  # wheelset positions, the head of the output buffer
         self._m_idx = t.slice([f"wheelset[{k}].{s}" for k in range(1, 5) for s in ("m", "J")])
         self.model = None
+        self._hertz = False
+        self._n_sub = 1
         self._step_size = None  # the last step size found consistent with the model's h
         self._offsets = TRAILER.wheelset_offsets()
         # parameters edited in this FMU's description (an SSP component's copy) make the outputs
@@ -253,17 +293,29 @@ class Vehicle(TableAccess, Fmi2Slave):
         speed = float(values[self._speed_i])
         if speed < 0:
             raise FmiInputError(f"speed must be non-negative, got {speed} m/s")
-        return params, speed, float(values[self._x0_i])
+        delta0 = float(values[self._delta0_i])
+        if not (np.isfinite(delta0) and 0 <= delta0 < 0.01):
+            raise FmiInputError(f"delta0 must be in [0, 0.01) m (0: rigid contact), got {delta0} m")
+        G = delta0 / static_wheel_load(params) ** (2.0 / 3.0)
+        return params, speed, float(values[self._x0_i]), G
 
     def _start(self):
         """Build the kernel at rest under the current inputs and write the outputs at t = 0."""
-        params, speed, x0 = self._read_parameters()
+        params, speed, x0, G = self._read_parameters()
         h = self.model.h if self.model is not None else _H_DEFAULT
-        self.model = VehicleModel(params, h)
+        self._hertz = G > 0
+        self._n_sub = 1
+        if self._hertz:
+            self._h_max = 1.0 / (_HERTZ_STEPS_PER_PERIOD * hertz_wheelset_frequency(params, G))
+            self.model = HertzVehicleModel(params, h, G)
+        else:
+            self.model = VehicleModel(params, h)
+        self._half_span = params.b
         self._step_size = None
         self._speed, self._x0 = speed, x0
         self._offsets = params.wheelset_offsets()
-        self.table.values[self._m_idx] = np.tile([params.m_w, params.J_wx], 4)
+        self.table.values[self._m_idx] = 0.0 if self._hertz else np.tile([params.m_w,
+                                                                          params.J_wx], 4)
         self.table.values.take(self._in_idx, out=self._in)
         self.model.reset(self._u_w, self._v_w, self._a_w)
         self._write_outputs(0.0)
@@ -302,17 +354,39 @@ class Vehicle(TableAccess, Fmi2Slave):
         self._out[16:28] = F_s
         self._out[28:43] = m.displacement
         self._out[43:58] = m.acceleration
+        sides = self._out[58:70].reshape(4, 3)
+        if self._hertz:
+            P, contact = m.wheel_loads()
+            sides[:, 0:2] = P
+            sides[:, 2] = contact.min(axis=1)
+        else:  # the rigid wheelset's resultant split between the contacts at ±b
+            half, transfer = 0.5 * F[2::3], F[1::3] / (2.0 * self._half_span)
+            sides[:, 0] = half - transfer
+            sides[:, 1] = half + transfer
+            sides[:, 2] = (np.minimum(sides[:, 0], sides[:, 1]) > 0.0).astype(float)
         self.table.values[self._out_idx] = self._out
 
     def do_step(self, current_time, step_size):
         self.life.check_step(current_time, step_size)
         m = self.model
         if step_size != self._step_size:  # the common case skips the model's h lookups
-            if abs(step_size - m.h) > _H_REL_TOL * m.h:
-                m.set_step_size(step_size)
+            n_sub = max(1, int(np.ceil(step_size / self._h_max - 1e-9))) if self._hertz else 1
+            h = step_size / n_sub
+            if abs(h - m.h) > _H_REL_TOL * m.h:
+                m.set_step_size(h)
             self._step_size = step_size
-        self.table.values.take(self._in_idx, out=self._in)
-        m.step(self._u_w, self._v_w, self._a_w)
+            self._n_sub = n_sub
+        if self._hertz and self._n_sub > 1:
+            start = np.concatenate([m.wheelset_displacement, m.wheelset_velocity,
+                                    m.wheelset_acceleration])
+            self.table.values.take(self._in_idx, out=self._in)
+            for i in range(1, self._n_sub + 1):  # rail motion linear over the step
+                w = i / self._n_sub
+                u = (1.0 - w) * start + w * self._in
+                m.step(u[:12], u[12:24], u[24:])
+        else:
+            self.table.values.take(self._in_idx, out=self._in)
+            m.step(self._u_w, self._v_w, self._a_w)
         self._write_outputs(current_time + step_size)
         self.life.advance(current_time, step_size)
         return True
