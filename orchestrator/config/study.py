@@ -79,6 +79,8 @@ MAX_SPEED_KMH = 600.0
 
 #: ``[contact] model``: wheels on the rail (the paper's) or on nonlinear Hertz springs.
 CONTACT_MODELS = ("rigid", "hertz")
+#: The vehicle FMU's parameter that switches Hertz contact on: each wheel's static compression.
+FMU_CONTACT_PARAMETER = "delta0"
 
 #: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
 VEHICLE_FMU_CHOICES = ("auto", "native", "python")
@@ -286,10 +288,16 @@ class ContactConfig:
 
         return self.G if self.G is not None else hertz_constant(self.wheel_radius)
 
-    def fmu_parameters(self) -> dict[str, float]:
-        """``{"G": ...}`` for a vehicle FMU under Hertz contact; empty under rigid contact (the
-        FMU's default ``G = 0`` is the rigid wheel, and FMUs without the parameter keep working)."""
-        return {"G": self.hertz_constant} if self.hertz else {}
+    def fmu_parameters(self, car: Mapping[str, float]) -> dict[str, float]:
+        """``{"delta0": G P₀^{2/3}}`` of a car (its parameters) for a vehicle FMU under Hertz
+        contact; empty under rigid contact (the FMU's default ``delta0 = 0`` is the rigid wheel,
+        and FMUs without the parameter keep working)."""
+        if not self.hertz:
+            return {}
+        from fmus.vehicle.hertz import static_compression
+
+        return {FMU_CONTACT_PARAMETER: static_compression(VehicleParams(**dict(car)),
+                                                          self.hertz_constant)}
 
 
 @dataclass(frozen=True)

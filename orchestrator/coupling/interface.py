@@ -34,8 +34,24 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 __all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample",
+           "carried_wheelset_inertia",
            "fixed_frequency_model"]
 
+
+
+def carried_wheelset_inertia(study: Study) -> tuple[np.ndarray, np.ndarray]:
+    """``(m, J)`` the bridge carries at each contact [kg, kg·m²], shape (n_contacts,) each.
+
+    Under rigid contact the wheelset's mass and roll inertia ride on the deck (Eq. 12a); under
+    Hertz contact they are the vehicle's own DOFs, and the bridge carries nothing (the vehicle
+    FMU reports 0, and hands the bridge the Hertz forces and the lateral inertia itself).
+    """
+    cars = study.train.cars
+    if study.contact.hertz:
+        zero = np.zeros(4 * len(cars))
+        return zero, zero.copy()
+    return (np.repeat([c["m_w"] for c in cars], 4).astype(float),
+            np.repeat([c["J_wx"] for c in cars], 4).astype(float))
 
 
 def irregularity_model(study: Study):

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..coupling.algorithms import make_algorithm
-from ..coupling.interface import WheelRailInterface
+from ..coupling.interface import WheelRailInterface, carried_wheelset_inertia
 from ..coupling.layout import TimeGrid, TrainLayout, time_grid, train_layout
 from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
 from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, OFF_BRIDGE_X, VEHICLE_OUTPUTS
@@ -191,6 +191,7 @@ class CosimSystem:
         for i, v in enumerate(self.vehicles):
             params = dict(self.study.train.cars[i])
             params.update(speed=grid.speed, x0=float(fronts[i]))
+            params.update(self.study.contact.fmu_parameters(self.study.train.cars[i]))
             v.initialize(params, 0.0, inputs=(self.veh_in_ports[i],))
         self.bridge.initialize(self.study.bridge.fmu_parameters(), 0.0)
         self.br_in[0] = OFF_BRIDGE_X
@@ -205,12 +206,11 @@ class CosimSystem:
         m, j = self.br_mass[0, :nw], self.br_mass[1, :nw]
         self._signed_inertia[:] = (m, -m, -j)
         self.bridge.set(self.br_mass_port)
-        study_m = np.repeat([c["m_w"] for c in self.study.train.cars], 4)
-        study_j = np.repeat([c["J_wx"] for c in self.study.train.cars], 4)
+        study_m, study_j = carried_wheelset_inertia(self.study)
         if not (np.array_equal(self.br_mass[0, :nw], study_m)
                 and np.array_equal(self.br_mass[1, :nw], study_j)):
             raise ValueError("the vehicles report wheelset m/J that differ from the study's "
-                             "m_w/J_wx")
+                             "m_w/J_wx (0 under Hertz contact)")
         expected = self.layout.contact_positions(np.array([grid.x_start]))[0]
         reported = self.vehicle_positions()
         if not np.allclose(reported, expected, rtol=0.0, atol=1e-9 * (1 + np.abs(expected).max())):
@@ -457,8 +457,7 @@ class CosimEngine(Engine):
         system = self.system
         cars = self.study.train.cars
         interface = WheelRailInterface(self.layout, self.grid, irregularity,
-                                       np.repeat([c["m_w"] for c in cars], 4),
-                                       np.repeat([c["J_wx"] for c in cars], 4))
+                                       *carried_wheelset_inertia(self.study))
         system.initialize(self.grid, None if interface.motion is None else interface.motion[0])
         recorder = Recorder(self.channels)
         algorithm = make_algorithm(

@@ -81,7 +81,8 @@ def _variables(path: Path):
     return md, {v.name: v for v in md.modelVariables}
 
 
-def interface_problems(candidate: str | Path, reference: str | Path) -> list[str]:
+def interface_problems(candidate: str | Path, reference: str | Path,
+                       parameters: tuple[str, ...] = ()) -> list[str]:
     """What ``candidate`` lacks of the vehicle interface of ``reference`` (empty: it fits).
 
     Parameters
@@ -90,6 +91,9 @@ def interface_problems(candidate: str | Path, reference: str | Path) -> list[str
         A vehicle FMU (FMI 2.0 co-simulation).
     reference : str or Path
         The project's ``Vehicle.fmu`` (source of the expected units).
+    parameters : tuple of str
+        Parameters the study sets besides :data:`REQUIRED_PARAMETERS` (``delta0`` under Hertz
+        contact).
 
     Returns
     -------
@@ -108,7 +112,7 @@ def interface_problems(candidate: str | Path, reference: str | Path) -> list[str
         problems.append("no CoSimulation interface")
     expected = ([(n, "input") for n in REQUIRED_INPUTS]
                 + [(n, "output") for n in REQUIRED_OUTPUTS]
-                + [(n, "parameter") for n in REQUIRED_PARAMETERS])
+                + [(n, "parameter") for n in REQUIRED_PARAMETERS + tuple(parameters)])
     for name, causality in expected:
         var = have.get(name)
         if var is None:
@@ -152,6 +156,12 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
     # the native vehicle is FMI 2.0 only: with engine.fmi = 3 the cars run the pythonfmu3 vehicle
     # (the study refuses vehicle_fmu = "native" with fmi = 3)
     have_native = study.engine.fmi == 2 and native.is_file()
+    if study.contact.hertz:  # the C vehicle has rigid contact only
+        if choice == "native":
+            raise StudyError("engine.vehicle_fmu",
+                             "is 'native', but the native C vehicle has rigid contact only and "
+                             "[contact] model is 'hertz': choose 'python' or 'auto'")
+        have_native = False
     if choice == "native" and not have_native:
         raise StudyError("engine.vehicle_fmu",
                          f"is 'native' but {native} does not exist (build it with trainbridge "
@@ -171,7 +181,9 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
         path = Path(user).expanduser()
         if not path.is_file():
             raise StudyError(setting, f"names {user!r}, which is not a file")
-        problems = interface_problems(path, python_vehicle)
+        problems = interface_problems(path, python_vehicle,
+                                      tuple(study.contact.fmu_parameters(
+                                          study.train.cars[i - 1])))
         if problems:
             shown = "; ".join(problems[:25])
             more = f"; and {len(problems) - 25} more" if len(problems) > 25 else ""
