@@ -88,7 +88,10 @@ def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
     options = {"fmu_dir": fmu_dir} if engine_class(study.engine.name).runs_fmus else {}
     with make_engine(study, **options) as engine:
         result = engine.run(irregularity, progress=progress)
+    _add_wheel_loads(study, result)
     result.meta.setdefault("irregularity", study.track.irregularity)
+    if study.track.profile:
+        result.meta.setdefault("profile", study.track.profile)
     result.meta.setdefault("seed", int(study.track.seed if seed is None else seed))
     path = write_run(out, result, study.stored_toml_text, attrs={"fmus": fmus})
     figures = []
@@ -98,6 +101,29 @@ def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
         figures = plot_run(result, plot_dir, bridge_length=study.bridge.length,
                            n_spans=study.bridge.n_spans)
     return RunOutcome(result=result, path=path, figures=figures)
+
+
+#: Derived channels a run adds for every wheelset whose Fz, Fy and Mx it recorded.
+RUN_WHEEL_INDICES = ("Fz_left", "Fz_right", "unloading", "contact_loss")
+
+
+def _add_wheel_loads(study: Study, result: RunResult) -> None:
+    """The wheel loads at ``±b``, ``ΔP/P`` and the contact loss of each recorded wheelset, added
+    to ``result`` (:mod:`orchestrator.coupling.indices`)."""
+    from ..coupling import indices
+
+    names = [f"{base}.{suffix}" for base in dict.fromkeys(
+        c.rsplit(".", 1)[0] for c in result.channels if ".wheelset" in c)
+        for suffix in RUN_WHEEL_INDICES]
+    names = [n for n in names if all(c in result.channels for c in indices.index_inputs(n))]
+    if not names:
+        return
+    catalogue = indices.index_catalogue(study.train.n_cars)
+    derived = indices.compute_indices(names, result.channels, indices.IndexContext.from_study(study))
+    for name in names:
+        result.channels[name] = derived[name]
+        result.units[name] = catalogue[name].unit
+        result.descriptions[name] = catalogue[name].description
 
 
 def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
