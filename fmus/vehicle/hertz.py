@@ -273,6 +273,17 @@ class HertzVehicleModel:
         self._A[:] = np.linalg.solve(m.M, f - m.C @ self._V - m.K @ self._X)
         self._update_forces()
 
+    def set_free_state(self, X, V) -> None:
+        """Start from the free DOFs' displacement ``X`` and velocity ``V`` (shape (23,), the
+        wheelsets' ``(θ_k, z_k)`` last) under the current rail motion; the acceleration follows
+        from the equations of motion."""
+        m = self.matrices
+        self._X[:] = X
+        self._V[:] = V
+        self._N[:] = m.remainder(m.compression(self._X, self.wheelset_displacement))
+        self._A[:] = np.linalg.solve(m.M, self._load() - m.C @ self._V - m.K @ self._X)
+        self._update_forces()
+
     def _load(self):
         m = self.matrices
         return (-(m.K_vw @ self.wheelset_displacement) - m.C_vw @ self.wheelset_velocity
