@@ -38,6 +38,9 @@ ROOT = Path(__file__).resolve().parents[1]
 VEHICLE_TESTS = ("tests/fmus/test_vehicle_kernel.py", "tests/fmus/test_vehicle_lateral.py")
 BRIDGE_TESTS = ("tests/fmus/test_bridge_kernel.py", "tests/fmus/test_bridge_offnode.py")
 GPDEE_TESTS = ("tests/pdem/test_gpdee.py",)
+#: the Hertz contact against its closed forms and hand-built linear car, and a lift-off run
+HERTZ_TESTS = ("tests/fmus/test_hertz_contact.py",
+               "tests/orchestrator/test_hertz.py::test_lift_off_run_from_the_cli_shows_the_lift")
 #: co-simulation against the monolithic engine under all three irregularity fields (8 cars)
 ENGINE_TESTS = ("tests/orchestrator/test_monolithic_acceptance.py::"
                 "test_cosim_matches_monolithic_all_irregularity_fields",)
@@ -89,6 +92,17 @@ MUTATIONS = (
              "fmus/vehicle/matrices.py",
              "inertia_sign=np.tile([-1.0, -1.0, 1.0], 4),",
              "inertia_sign=np.tile([1.0, -1.0, 1.0], 4),", VEHICLE_TESTS),
+    Mutation("hertz-exponent", "the Hertz law's exponent 3/2 becomes 1.4",
+             "fmus/vehicle/hertz.py", "HERTZ_EXPONENT = 1.5", "HERTZ_EXPONENT = 1.4",
+             HERTZ_TESTS),
+    Mutation("hertz-contact-clip", "no loss of contact: a stretched spring pulls the wheel "
+             "(|δ| instead of max(δ, 0))", "fmus/vehicle/hertz.py",
+             "return (np.maximum(delta, 0.0) / G) ** HERTZ_EXPONENT",
+             "return (np.abs(delta) / G) ** HERTZ_EXPONENT", HERTZ_TESTS),
+    Mutation("hertz-contact-lever", "the wheel's contact point at ∓b instead of ±b on the "
+             "wheelset (the rail's side unchanged)", "fmus/vehicle/hertz.py",
+             "e[j, N_FREE + 2 * w + 0] = side * p.b",
+             "e[j, N_FREE + 2 * w + 0] = -side * p.b", HERTZ_TESTS),
     Mutation("lateral-slope-sign", "sign of the lateral slope term in the bridge's contact "
              "interpolation", "fmus/bridge/beam.py",
              "coeff[e, :, 0, i + TZ] = L * HERMITE[1]",
