@@ -11,6 +11,11 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     ``monolithic_batched_us_per_sample_step``: per sample and step with 300 samples integrated
     together (irregularity evaluation included).
 
+``monolithic_hertz_us_per_sample_step``
+    The batched cost per sample-step under ``[contact] model = "hertz"`` (100 samples, its step of
+    0.25 ms), beside ``monolithic_rigid_us_per_sample_step_same_run`` (rigid, the same samples and
+    batch, measured in the same call) and their ratio. Target ≤ 2.
+
 ``cosim_us_per_step``
     Wall-clock µs per macro step of the co-simulation on the default case (8 cars, 3 spans,
     smooth rail, Gauss–Seidel, 1 ms), stepping loop only (FMU extraction, instantiation and
@@ -273,6 +278,41 @@ def monolithic_us_per_step(fmu_dir=None, batch: int = 300,
             "monolithic_batch": batch, "monolithic_steps": n_steps}
 
 
+def monolithic_hertz_us_per_sample_step(fmu_dir=None, batch: int = 100,
+                                        channels=("bridge.span1.mid.az", "bridge.span1.mid.z",
+                                                  "car1.body.az", "car1.body.z")) -> dict:
+    """µs per sample-step of the monolithic engine under ``[contact] model = "hertz"`` (default
+    case, vertical irregularity, ``batch`` samples together, the Hertz step of 0.25 ms), and the
+    rigid contact's on the same samples and batch in the same call; target hertz ≤ 2 × rigid."""
+    import numpy as np
+
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.engines.monolithic import MonolithicEngine
+    from orchestrator.config.study import load_study
+
+    out = {}
+    for model_name in ("rigid", "hertz"):
+        study = load_study(overrides={"contact.model": model_name})
+        model = irregularity_model(study)
+        rng = np.random.default_rng(0)
+        samples = [model.sample(rng.random(model.n_dim)) for _ in range(batch)]
+        engine = MonolithicEngine(study, batch_size=batch)
+        engine.run_batch(samples[:2], channels=list(channels))  # warm-up
+        t0 = time.perf_counter()
+        engine.run_batch(samples, channels=list(channels))
+        out[model_name] = (time.perf_counter() - t0) / (engine.grid.n_steps * batch) * 1e6
+        if model_name == "hertz":
+            its = engine.chord_iterations
+            out["iterations_mean"] = float(its[its > 0].mean())
+            out["iterations_max"] = int(its.max())
+    return {"monolithic_hertz_us_per_sample_step": out["hertz"],
+            "monolithic_rigid_us_per_sample_step_same_run": out["rigid"],
+            "monolithic_hertz_over_rigid": out["hertz"] / out["rigid"],
+            "monolithic_hertz_batch": batch,
+            "monolithic_hertz_chord_iterations_mean": out["iterations_mean"],
+            "monolithic_hertz_chord_iterations_max": out["iterations_max"]}
+
+
 def pem_seconds(fmu_dir=None) -> dict:
     """Wall time of ``trainbridge pem`` on the default study (its ``[track] wavenumbers``, the
     four default channels, file written), target ≤ 120 s on 2 cores."""
@@ -295,6 +335,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "cosim_us_per_step": cosim_us_per_step,
     "cosim_native_us_per_step": cosim_native_us_per_step,
     "monolithic_us_per_step": monolithic_us_per_step,
+    "monolithic_hertz_us_per_sample_step": monolithic_hertz_us_per_sample_step,
     "gpdee_fraction": gpdee_fraction,
     "speedup_2_workers": speedup_2_workers,
     "pem_seconds": pem_seconds,
