@@ -261,12 +261,22 @@ class HertzVehicleModel:
         self._D = m.e_x @ self._AL  # (8, 8): elongation per unit N
 
     def reset(self, u_w=None, v_w=None, a_w=None) -> None:
-        """Static equilibrium (``X = Ẋ = 0``) under the given rail motion (default at rest)."""
+        """At rest in static equilibrium on a smooth rail, then put on the given rail motion.
+
+        The car body and bogies start at ``X = Ẋ = 0``; the wheelsets start on the rail, their
+        roll and vertical motion the rail's (``θ_k = u_θ``, ``z_k = u_z`` and their rates), so each
+        wheel starts with its static compression, as the rigid wheelset starts on the rail. The
+        acceleration follows from the equations of motion (a non-zero rail motion starts a
+        transient through the suspension).
+        """
         self._z[:] = 0.0
         for target, value in ((self.wheelset_displacement, u_w),
                               (self.wheelset_velocity, v_w), (self.wheelset_acceleration, a_w)):
             if value is not None:
                 target[:] = value
+        on_rail = slice(N_FREE, None)
+        self._X[on_rail] = self.wheelset_displacement.reshape(N_WHEELSETS, 3)[:, 1:].reshape(-1)
+        self._V[on_rail] = self.wheelset_velocity.reshape(N_WHEELSETS, 3)[:, 1:].reshape(-1)
         m = self.matrices
         self._N[:] = m.remainder(m.compression(self._X, self.wheelset_displacement))
         f = self._load()

@@ -328,9 +328,11 @@ class MonolithicEngine(Engine):
         irr = at(0)
         r, vr1 = irr[0], irr[1]
         f0 = -(self.K_vw @ r) - (self.C_vw @ vr1)
-        if hertz:
-            N[:] = self._remainder(self.delta0 - self.e_u @ r)
-            f0 = f0 + self.L_N @ N
+        if hertz:  # the wheelsets start on the rail (θ_k, z_k the rail's), as the kernel's reset
+            x[:, 15:] = r.reshape(nc, 4, 3, n_batch)[:, :, 1:].reshape(nc, 8, n_batch)
+            xd[:, 15:] = vr1.reshape(nc, 4, 3, n_batch)[:, :, 1:].reshape(nc, 8, n_batch)
+            N[:] = self._remainder(self.delta0 - self.e_x @ x - self.e_u @ r)
+            f0 = f0 + self.L_N @ N - self.C_v @ xd - self.K_v @ x
         xa[:] = np.linalg.solve(self.M_v, f0)
         self._record(rec, 0, x, xa, q, qa, None, irr, xd, qd, N)
 

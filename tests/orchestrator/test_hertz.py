@@ -221,3 +221,22 @@ def test_malformed_profile_exits_2_naming_line_and_column(tmp_path, capsys, text
     assert main(["-q", "run", "--config", str(config), "--out", str(tmp_path / "r.h5")]) == 2
     err = capsys.readouterr().err
     assert "track.profile" in err and where in err
+
+
+def test_hertz_run_starts_on_the_rail_under_a_random_irregularity():
+    """At t0 the rail is displaced by the irregularity (mm) against a static compression of
+    0.09 mm: the wheelsets start on it, each wheel with P0 (as the rigid wheelset starts on the
+    rail), so no wheel starts lifted."""
+    from orchestrator.coupling.interface import irregularity_sample
+    from orchestrator.engines.monolithic import MonolithicEngine
+
+    study = load_study(overrides=dict(ONE_SPAN, **{"track.irregularity": "vertical",
+                                                   "track.transition_length": 20.0}))
+    sample = irregularity_sample(study, seed=3)
+    r, _, _ = sample.evaluate(MonolithicEngine(study).layout.contact_positions(
+        np.array([MonolithicEngine(study).grid.x_start]))[0])
+    assert np.abs(r[2]).max() > 1e-4  # more than δ0 = 9.4e-5 m of rail displacement at t0
+    result = MonolithicEngine(study).run(sample)
+    P0 = 78_480.0  # tractor, by hand (test_zhai_constant_and_static_compression_by_hand)
+    for k in range(1, 5):
+        assert result.channels[f"car1.wheelset{k}.Fz"][0] == pytest.approx(2 * P0, rel=1e-9)
