@@ -30,7 +30,8 @@ centre. Moments of the two contact forces about the wheelset centre equal ``Mx``
 
     b (P_R − P_L) + r_0 (Q_L + Q_R) = Mx,     P_L + P_R = Fz,     Q_L + Q_R = Fy
 
-hence ``P_{L,R} = Fz/2 ∓ (Mx − r_0 Fy) / (2b)``. Under Hertz contact the model's own wheel
+hence ``P_{L,R} = Fz/2 ∓ (Mx − r_0 Fy) / (2b)``. Under Hertz contact a lifted wheel takes no
+lateral force (the loaded one takes all of ``Fy``; ``Q/P = 0`` on the lifted one). Under Hertz contact the model's own wheel
 forces are at ``±b`` with the lateral force at the wheelset centre, ``Mx = b (P_R − P_L)``
 exactly, so its context has ``r_0 = 0`` and clips the round-off of a lifted wheel's ``P = 0``
 (``IndexContext.from_study``): ``ΔP/P`` is then exactly 1 where a wheel lifts. How ``Fy`` is shared between the wheels is not
@@ -493,11 +494,15 @@ def compute_indices(names: Sequence[str], histories: Mapping[str, np.ndarray],
             p0 = context.static_wheel_load[car - 1]
             if suffix == "Q_over_P":
                 q = 0.5 * np.abs(inputs[1])
-
-                def ratio(p):  # a lifted wheel: 0 without lateral force, else unbounded
-                    return np.divide(q, p, out=np.where(q > 0, np.inf, 0.0), where=p > 0)
-
-                out[name] = np.maximum(ratio(p_l), ratio(p_r))
+                if context.no_pull:  # a lifted wheel takes no lateral force: the other takes Fy
+                    off_l, off_r = p_l <= 0.0, p_r <= 0.0
+                    q_l = np.where(off_l, 0.0, np.where(off_r, 2.0 * q, q))
+                    q_r = np.where(off_r, 0.0, np.where(off_l, 2.0 * q, q))
+                    out[name] = np.maximum(
+                        np.divide(q_l, p_l, out=np.zeros_like(q_l), where=~off_l),
+                        np.divide(q_r, p_r, out=np.zeros_like(q_r), where=~off_r))
+                else:
+                    out[name] = np.maximum(q / p_l, q / p_r)
             elif suffix == "unloading":
                 out[name] = (p0 - np.minimum(p_l, p_r)) / p0
             elif suffix == "Fz_left":
