@@ -434,7 +434,7 @@ class BridgeKernel:
         powers = xi[:, None] ** np.arange(4)
         return np.einsum("cp,cpk->ck", powers, poly[elem])
 
-    def contact_rows(self, x) -> ContactRows:
+    def contact_rows(self, x, derivative: int = 0) -> ContactRows:
         """Rows of the wheelset motion at positions ``x`` over all generalized coordinates.
 
         Parameters
@@ -442,6 +442,9 @@ class BridgeKernel:
         x : array_like, shape (n_points,)
             Positions from the bridge start [m]; outside ``[0, n_spans·span_length]`` the rows
             are zero (rigid ground).
+        derivative : {0, 1, 2}
+            The rows of ``∂ⁿ/∂xⁿ`` of the motion at fixed coordinates (the element's cubic
+            differentiated; ``∂²/∂x²`` jumps at the nodes).
 
         Returns
         -------
@@ -450,7 +453,17 @@ class BridgeKernel:
         """
         x = np.atleast_1d(np.asarray(x, dtype=float))
         span, elem, xi = self._locate(x)
-        powers = xi[:, None] ** np.arange(4)
+        if derivative == 0:
+            powers = xi[:, None] ** np.arange(4)
+        elif derivative in (1, 2):
+            inv_le = self._inv_le
+            p0, p1 = np.zeros_like(xi), np.ones_like(xi)
+            if derivative == 1:
+                powers = np.stack([p0, p1, 2.0 * xi, 3.0 * xi ** 2], axis=1) * inv_le
+            else:
+                powers = np.stack([p0, p0, 2.0 * p1, 6.0 * xi], axis=1) * inv_le ** 2
+        else:
+            raise ValueError(f"derivative must be 0, 1 or 2, got {derivative!r}")
         local = np.einsum("cp,cpk->ck", powers, self._contact_poly[elem]).reshape(-1, 3, self.n_per_span)
         rows = np.zeros((x.size, 3, self.n_spans, self.n_per_span))
         on = span >= 0
