@@ -276,6 +276,13 @@ class ContactConfig:
     model: str = "rigid"
     wheel_radius: float = 0.46
     G: float | None = None
+    convective: bool = False
+
+    @property
+    def rigid_convective(self) -> bool:
+        """Rigid contact with the convective terms of the moving contact (``convective``; Hertz
+        contact has them by construction, so the setting concerns rigid contact only)."""
+        return self.convective and not self.hertz
 
     @property
     def hertz(self) -> bool:
@@ -672,7 +679,11 @@ def _track(tk: Mapping) -> TrackConfig:
 def _contact(ct: Mapping) -> ContactConfig:
     """``[contact]``: the contact model and its Hertz constant."""
     G = ct.get("G")
+    convective = ct.get("convective")
+    if not isinstance(convective, bool):
+        raise StudyError("contact.convective", f"must be true or false, got {convective!r}")
     return ContactConfig(
+        convective=convective,
         model=_choice(ct, "model", "contact", CONTACT_MODELS),
         wheel_radius=_number(ct, "wheel_radius", "contact", low=0.0, high=10.0),
         G=None if G is None else _number(ct, "G", "contact", low=0.0, high=1e-5),

@@ -31,6 +31,7 @@ from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, OFF_BRIDGE_X, V
 from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
 from ..fmi.vehicle_fmus import vehicle_plan
+from ..errors import StudyError
 from .base import Engine
 from .result import RunResult
 
@@ -406,6 +407,11 @@ class CosimEngine(Engine):
     def __init__(self, study: Study, fmu_dir: str | Path | None = None,
                  coupling: str | None = None):
 
+        if study.contact.rigid_convective:
+            raise StudyError("contact.convective",
+                             "is true, but the Bridge FMU hands the deck's rates at the contact "
+                             "point without the convective terms: run it with [engine] name = "
+                             "'monolithic', or use [contact] model = 'hertz' (which has them)")
         self.study = study
         self.coupling = coupling or study.coupling.name
         self.layout = train_layout(study.train.cars)

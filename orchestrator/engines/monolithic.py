@@ -28,6 +28,12 @@ with per-car constants ``A_i = K_v + a0 M_v + a1 C_v``, ``B_i = K_vw + a1 C_vw``
 ``E_i = −σ (K_fv + a1 C_fv) A_i⁻¹`` and ``G_i = a0 W − σ (K_fw + a1 C_fw) − E_i B_i``: a step costs
 one dense solve of the bridge's size.
 
+Under ``[contact] convective = true`` (rigid contact) the wheelset's rates are the total
+derivatives along the moving contact, ``u̇_w = R q̇ + v R' q + v r'`` and
+``ü_w = R q̈ + 2v R' q̇ + v² R'' q + v² r''`` (``R' = ∂R/∂x``): the car sees ``−C_vw v R' q``
+more, the deck ``Rᵀ W (2v R' q̇ + v² R'' q)`` and ``−Rᵀ σ C_fw v R' q`` more, all linear in
+``q`` with sample-independent matrices.
+
 Under ``[contact] model = "hertz"`` the car's matrices are those of
 :func:`fmus.vehicle.hertz.hertz_car_matrices` (23 free DOFs: the wheelsets' roll and vertical
 motion join the car, linear springs ``k_H`` stand for the contacts, and ``W`` keeps only the
@@ -141,6 +147,7 @@ class MonolithicEngine(Engine):
         c = self.coefficients
         cars = [VehicleParams(**dict(car)) for car in self.study.train.cars]
         self.hertz = self.study.contact.hertz
+        self.convective = self.study.contact.rigid_convective
         if self.hertz:
             G = self.study.contact.hertz_constant
             mats = [hertz_car_matrices(p, G) for p in cars]
@@ -171,6 +178,7 @@ class MonolithicEngine(Engine):
         self.sigma_Cfw = sig * self.C_fw
         self.sigma_Cfv = sig * self.C_fv
         self.sigma_fst = _SIGMA[None, :] * self.f_static
+        self.sigma_Cfw_E_Cvw = self.sigma_Cfw + self.E @ self.C_vw  # convective: (n_cars, 12, 12)
         if self.hertz:
             self.e_x, self.e_u = stack("e_x"), stack("e_u")  # (n_cars, 8, 23), (n_cars, 8, 12)
             self.L_N, self.U_N, self.F_N = stack("L"), stack("U"), stack("F_N")
@@ -190,11 +198,13 @@ class MonolithicEngine(Engine):
         mon = self.bridge.monitor_rows()
         self.monitor_rows = np.stack([mon.z, mon.y, mon.roll])  # (3, n_spans, n_b)
 
-    def _rows(self, x):
-        """Contact rows at positions ``x`` (n_contacts,) as (n_cars, 12, n_b); None if all off."""
+    def _rows(self, x, derivative=0):
+        """Contact rows at positions ``x`` (n_contacts,) as (n_cars, 12, n_b); None if all off.
+
+        ``derivative`` 1 or 2: the rows of ``∂/∂x``, ``∂²/∂x²`` (the convective terms)."""
         if np.all((x < 0.0) | (x > self.study.bridge.length)):
             return None
-        rows = self.bridge.contact_rows(x)
+        rows = self.bridge.contact_rows(x, derivative)
         R = np.stack([rows.y, rows.roll, rows.z], axis=1)  # (n_contacts, 3, n_b)
         return R.reshape(self.n_cars, 12, self.n_b)
 
@@ -303,6 +313,8 @@ class MonolithicEngine(Engine):
         hertz = self.hertz
         N = np.zeros((nc, 8, n_batch)) if hertz else None
         iterations = np.zeros(grid.n_steps, dtype=int)
+        conv, v = self.convective, grid.speed
+        conv_rows = None
         xd = np.zeros_like(x)
         xa = np.zeros_like(x)
         q = np.zeros((nb, n_batch))
@@ -378,17 +390,31 @@ class MonolithicEngine(Engine):
                     w += self.U_N @ N
                 rhs_q = R2.T @ w.reshape(-1, n_batch) + self.M_b @ hm_b + self.C_b @ hc_b
                 S = self.K_hat_b + R2.T @ (self.G @ R).reshape(-1, nb)
+                if conv:  # the convective terms of the moving contact (rigid contact)
+                    D1, D2 = self._rows(positions[k], 1), self._rows(positions[k], 2)
+                    H = (self.W_diag[:, :, None] * (2.0 * v * c.a1 * D1 + v * v * D2)
+                         - v * (self.sigma_Cfw_E_Cvw @ D1))
+                    S += R2.T @ H.reshape(-1, nb)
+                    D1_hc = (D1.reshape(-1, nb) @ hc_b).reshape(nc, 12, n_batch)
+                    rhs_q += R2.T @ (2.0 * v * self.W_diag[:, :, None] * D1_hc).reshape(-1, n_batch)
+                    conv_rows = (D1, D2)
+                else:
+                    conv_rows = None
                 if hertz:
                     lu = scipy.linalg.lu_factor(S, check_finite=False)
                     q_new = scipy.linalg.lu_solve(lu, rhs_q, check_finite=False)
                 else:
                     q_new = np.linalg.solve(S, rhs_q)
                 x_new = self.A_inv @ (rhs_v - self.B @ (R2 @ q_new).reshape(nc, 12, n_batch))
+                if conv:
+                    x_new -= self.A_inv @ (v * (self.C_vw @ (D1.reshape(-1, nb) @ q_new)
+                                                .reshape(nc, 12, n_batch)))
                 if hertz:
                     iterations[n] = self._chord_on_bridge(x_new, q_new, N, r, R, R2, lu)
             c.update(x_new, x, xd, xa)
             c.update(q_new, q, qd, qa)
-            self._record(rec, k, x, xa, q, qa, R, irr, xd, qd, N)
+            self._record(rec, k, x, xa, q, qa, R, irr, xd, qd, N,
+                         conv_rows if R is not None else None)
             if progress is not None and (k % 100 == 0 or k == grid.n_steps):
                 progress(k * n_batch)
         self.chord_iterations = iterations
@@ -434,7 +460,7 @@ class MonolithicEngine(Engine):
         raise RuntimeError(f"the Hertz contact iteration did not converge in "
                            f"{CHORD_MAX_ITERATIONS} iterations")
 
-    def _record(self, rec, k, x, xa, q, qa, R, irr, xd, qd, N=None):
+    def _record(self, rec, k, x, xa, q, qa, R, irr, xd, qd, N=None, conv_rows=None):
         data = rec.data
         if rec.bridge:
             mon_q = self.monitor_rows @ q  # (3, n_spans, n_batch): z, y, roll
@@ -454,6 +480,11 @@ class MonolithicEngine(Engine):
                 u = (R2 @ q).reshape(shape) + r
                 ud = (R2 @ qd).reshape(shape) + vr1
                 ua = (R2 @ qa).reshape(shape) + v2r2
+                if conv_rows is not None:  # the wheelset's total rates along the moving contact
+                    v = self.grid.speed
+                    D1, D2 = (d.reshape(-1, self.n_b) for d in conv_rows)
+                    ud = ud + v * (D1 @ q).reshape(shape)
+                    ua = ua + (2.0 * v * (D1 @ qd) + v * v * (D2 @ q)).reshape(shape)
             F = (self.f_static[:, :, None] + self.K_fv @ x + self.C_fv @ xd + self.K_fw @ u
                  + self.C_fw @ ud + (self.inertia_sign * self.inertia)[:, :, None] * ua)
             if N is not None:

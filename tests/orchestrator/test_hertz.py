@@ -240,3 +240,29 @@ def test_hertz_run_starts_on_the_rail_under_a_random_irregularity():
     P0 = 78_480.0  # tractor, by hand (test_zhai_constant_and_static_compression_by_hand)
     for k in range(1, 5):
         assert result.channels[f"car1.wheelset{k}.Fz"][0] == pytest.approx(2 * P0, rel=1e-9)
+
+
+def test_convective_rigid_car_body_as_hertz_and_cosim_refuses_it(tmp_path, capsys):
+    """The convective terms are what the Hertz wheelset has by construction (its contact is a
+    spring on the displacements): on a smooth one-car crossing the rigid car body's peak
+    acceleration moves to the Hertz model's within 2 % (the issue's independent model: 1.7 %),
+    from 16 % below it without them; the deflection within 0.1 %."""
+    from orchestrator.engines.monolithic import MonolithicEngine
+
+    base = dict(ONE_SPAN, **{"track.transition_length": 20.0})
+    peaks = {}
+    for name, extra in (("rigid", {"contact.model": "rigid"}),
+                        ("convective", {"contact.model": "rigid", "contact.convective": True}),
+                        ("hertz", {})):
+        ch = MonolithicEngine(load_study(overrides=dict(base, **extra))).run(None).channels
+        peaks[name] = {c: np.abs(ch[c]).max() for c in ("car1.body.az", "bridge.span1.mid.z")}
+    body = {n: p["car1.body.az"] for n, p in peaks.items()}
+    assert body["convective"] == pytest.approx(body["hertz"], rel=0.02)
+    assert body["rigid"] < 0.9 * body["hertz"]
+    assert peaks["convective"]["bridge.span1.mid.z"] == pytest.approx(
+        peaks["hertz"]["bridge.span1.mid.z"], rel=1e-3)
+    # the Bridge FMU has no convective terms: the co-simulation refuses, exit 2, naming it
+    config = tmp_path / "conv.toml"
+    config.write_text(TINY + "[contact]\nconvective = true\n")
+    assert main(["-q", "run", "--config", str(config), "--out", str(tmp_path / "r.h5")]) == 2
+    assert "contact.convective" in capsys.readouterr().err
