@@ -14,7 +14,7 @@ from fmus.vehicle.tb_vehicle_slave import Vehicle
 PARAMETERS = [
     "m_c", "J_cx", "J_cy", "J_cz", "m_t", "J_tx", "J_ty", "J_tz", "m_w", "J_wx",
     "k1z", "k1y", "c1z", "c1y", "k2z", "k2y", "c2z", "c2y",
-    "s", "d", "d1", "d2", "b", "h1", "h2", "h3", "L_c", "speed", "x0", "g",
+    "s", "d", "d1", "d2", "b", "h1", "h2", "h3", "L_c", "speed", "x0", "g", "delta0",
 ]
 INPUTS = [
     f"wheelset[{k}].{s}"
@@ -24,7 +24,8 @@ INPUTS = [
 OUTPUTS = [
     f"wheelset[{k}].{s}"
     for k in range(1, 5)
-    for s in ("x", "Fy", "Mx", "Fz", "Fy_s", "Mx_s", "Fz_s", "m", "J")
+    for s in ("x", "Fy", "Mx", "Fz", "Fy_s", "Mx_s", "Fz_s", "m", "J", "Fz_left", "Fz_right",
+              "contact")
 ] + [
     f"{b}.{s}"
     for b in ("body", "bogie[1]", "bogie[2]")
