@@ -266,3 +266,19 @@ def test_convective_rigid_car_body_as_hertz_and_cosim_refuses_it(tmp_path, capsy
     config.write_text(TINY + "[contact]\nconvective = true\n")
     assert main(["-q", "run", "--config", str(config), "--out", str(tmp_path / "r.h5")]) == 2
     assert "contact.convective" in capsys.readouterr().err
+
+
+def test_stochastic_commands_run_a_hertz_study(tmp_path):
+    """pdem and mcs of a Hertz study (monolithic): the wheel-load indices stay finite through
+    the contact model and their maxima come from the samples (no Gaussian closure)."""
+    import h5py
+
+    config = tmp_path / "hertz.toml"
+    config.write_text(TINY + '[contact]\nmodel = "hertz"\n[engine]\nname = "monolithic"\n')
+    for command, count in (("pdem", ["--points", "6"]), ("mcs", ["--samples", "4"])):
+        out = tmp_path / f"{command}.h5"
+        assert main(["-q", command, "--config", str(config), *count, "--out", str(out)]) == 0
+        with h5py.File(out) as f:
+            for name in ("car1.wheelset1.unloading", "car1.wheelset1.Q_over_P"):
+                samples = f[f"channels/{name}/samples"][...]
+                assert samples.shape[0] == int(count[1]) and np.isfinite(samples).all()
