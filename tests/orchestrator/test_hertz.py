@@ -282,3 +282,26 @@ def test_stochastic_commands_run_a_hertz_study(tmp_path):
             for name in ("car1.wheelset1.unloading", "car1.wheelset1.Q_over_P"):
                 samples = f[f"channels/{name}/samples"][...]
                 assert samples.shape[0] == int(count[1]) and np.isfinite(samples).all()
+
+
+def test_stiff_hertz_contact_approaches_rigid_with_convective_terms():
+    """G → 0 turns the Hertz springs rigid: the car-body history approaches the rigid wheelset
+    with the convective terms (largest difference 1.7 % of its peak at Zhai's G, 0.5 % at G/10,
+    0.17 % at G/100: as √G), not the paper's rigid wheelset without them (20 %)."""
+    from orchestrator.engines.monolithic import MonolithicEngine
+
+    from fmus.vehicle.hertz import hertz_constant
+
+    base = dict(ONE_SPAN, **{"track.transition_length": 20.0,
+                             "output.channels": ["bridge.span1.mid.z", "car1.body.az"]})
+    errors = []
+    for factor in (1.0, 10.0):
+        study = load_study(overrides=dict(base, **{"contact.G": hertz_constant(0.46) / factor}))
+        hertz = MonolithicEngine(study).run(None).channels["car1.body.az"]
+        rigid_overrides = dict(base, **{"contact.model": "rigid", "run.dt": study.run.dt})
+        conv = MonolithicEngine(load_study(overrides=dict(
+            rigid_overrides, **{"contact.convective": True}))).run(None).channels["car1.body.az"]
+        errors.append(np.abs(hertz - conv).max() / np.abs(conv).max())
+    rigid = MonolithicEngine(load_study(overrides=rigid_overrides)).run(None).channels
+    assert errors[1] < errors[0] / 2.5 and errors[1] < 0.01
+    assert np.abs(rigid["car1.body.az"] - conv).max() > 0.15 * np.abs(conv).max()
