@@ -99,6 +99,8 @@ class ProfiledModel:
         self.profile = profile
 
     def __getattr__(self, name):
+        if name.startswith("__") or name in ("model", "profile"):  # copy and pickle: no recursion
+            raise AttributeError(name)
         return getattr(self.model, name)
 
     def sample(self, point):

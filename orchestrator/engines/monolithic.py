@@ -187,7 +187,6 @@ class MonolithicEngine(Engine):
             self.delta0 = np.array([m.delta0 for m in mats])[:, None, None]
             self.k_H = np.array([m.k_H for m in mats])[:, None, None]
             self.J_N = self.U_N - self.E @ self.L_N  # (n_cars, 12, 8): bridge load per unit N
-            self.eA = self.e_x @ self.A_inv  # (n_cars, 8, 23)
             self.AL = self.A_inv @ self.L_N  # (n_cars, 23, 8)
 
         params = BridgeParams(**self.study.bridge.fmu_parameters())
