@@ -305,3 +305,22 @@ def test_stiff_hertz_contact_approaches_rigid_with_convective_terms():
     rigid = MonolithicEngine(load_study(overrides=rigid_overrides)).run(None).channels
     assert errors[1] < errors[0] / 2.5 and errors[1] < 0.01
     assert np.abs(rigid["car1.body.az"] - conv).max() > 0.15 * np.abs(conv).max()
+
+
+def test_profile_is_added_to_every_random_sample(tmp_path):
+    """pdem/mcs: sample(θ) with a profile = the random sample + the profile, at any x."""
+    import pickle
+
+    from orchestrator.coupling.interface import irregularity_model
+    from track.profile import read_profile
+
+    profile = _defect_file(tmp_path / "defect.csv")
+    study = load_study(overrides={"track.profile": str(profile)})
+    plain = irregularity_model(study.with_overrides({"track.profile": ""}))
+    model = pickle.loads(pickle.dumps(irregularity_model(study)))  # as a worker gets it
+    point = np.random.default_rng(4).random(model.n_dim)
+    x = np.array([-30.0, 9.0, 11.37, 13.9, 50.0])
+    got = model.sample(point).evaluate(x)
+    for a, b, c in zip(got, plain.sample(point).evaluate(x), read_profile(profile).evaluate(x)):
+        np.testing.assert_allclose(a, b + c, rtol=1e-12, atol=1e-15)
+    assert np.abs(got[0][2][2] - plain.sample(point).evaluate(x)[0][2][2]) > 1e-5  # on the defect
