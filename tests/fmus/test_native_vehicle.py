@@ -333,6 +333,7 @@ def _unzipped_driver(fmu, unzip):
     ("c2y", -5.0, "c2y must be non-negative"),
     ("speed", -1.0, "speed must be non-negative"),
     ("d", 10.0, "d must be smaller than s"),
+    ("delta0", 9.4e-5, "delta0 must be 0 in the native vehicle"),  # Hertz: the pythonfmu one's
 ])
 def test_bad_parameter_is_fmi2Error_naming_it(fmus, tmp_path, name, value, expected):
     d, messages = _logged_driver(fmus[1], tmp_path)

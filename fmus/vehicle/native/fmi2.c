@@ -79,6 +79,9 @@ static const fmi2ValueReference OUT_M[4] = {VR_wheelset_1_m, VR_wheelset_2_m, VR
                                             VR_wheelset_4_m};
 static const fmi2ValueReference OUT_J[4] = {VR_wheelset_1_J, VR_wheelset_2_J, VR_wheelset_3_J,
                                             VR_wheelset_4_J};
+#define WS_SIDES(k) VR_wheelset_##k##_Fz_left, VR_wheelset_##k##_Fz_right, VR_wheelset_##k##_contact
+static const fmi2ValueReference OUT_SIDES[12] = {WS_SIDES(1), WS_SIDES(2), WS_SIDES(3),
+                                                 WS_SIDES(4)};
 static const fmi2ValueReference OUT_DISP[TB_N_FREE] = {BODY_X(body), BODY_X(bogie_1),
                                                        BODY_X(bogie_2)};
 static const fmi2ValueReference OUT_ACC[TB_N_FREE] = {BODY_A(body), BODY_A(bogie_1),
@@ -139,6 +142,11 @@ static void write_outputs(InstanceData *d, double t) {
         d->r[OUT_DISP[i]] = m->z[i];
         d->r[OUT_ACC[i]] = m->z[30 + i];
     }
+    {
+        double sides[12];
+        vehicle_wheel_loads(m, sides);
+        for (i = 0; i < 12; i++) d->r[OUT_SIDES[i]] = sides[i];
+    }
 }
 
 /* Build the model at rest under the current inputs and write the outputs at t = 0. */
@@ -150,6 +158,7 @@ static fmi2Status start(Instance *inst) {
     char text[400];
     int i;
     read_params(d, &p);
+    if (vehicle_check_contact(d->r[VR_delta0], text, sizeof(text))) return error(inst, "%s", text);
     if (!(d->r[VR_speed] >= 0.0) || !isfinite(d->r[VR_speed]))
         return error(inst, "speed must be non-negative, got %.17g m/s", d->r[VR_speed]);
     if (vehicle_init(&d->model, &p, h, text, sizeof(text))) {

@@ -401,3 +401,21 @@ void vehicle_offsets(const VehicleParams *p, double offsets[4]) {
     int k;
     for (k = 0; k < 4; k++) offsets[k] = 0.5 * p->L_c - x[k];
 }
+
+void vehicle_wheel_loads(const VehicleModel *m, double out[12]) {
+    int k;
+    for (k = 0; k < 4; k++) {
+        double half = 0.5 * m->forces[3 * k + 2];
+        double transfer = m->forces[3 * k + 1] / (2.0 * m->p.b);
+        out[3 * k] = half - transfer;
+        out[3 * k + 1] = half + transfer;
+        out[3 * k + 2] = (out[3 * k] < out[3 * k + 1] ? out[3 * k] : out[3 * k + 1]) > 0.0;
+    }
+}
+
+int vehicle_check_contact(double delta0, char *message, size_t size) {
+    if (delta0 == 0.0) return 0;
+    snprintf(message, size, "delta0 must be 0 in the native vehicle (rigid contact only; Hertz "
+             "contact is the pythonfmu Vehicle.fmu's), got %.17g m", delta0);
+    return 1;
+}

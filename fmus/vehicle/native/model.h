@@ -69,4 +69,13 @@ void vehicle_step(VehicleModel *m, const double *u, const double *v, const doubl
 /* Distance of each wheelset behind the car's front end [m]: L_c/2 - x_k. */
 void vehicle_offsets(const VehicleParams *p, double offsets[4]);
 
+/* The wheel loads of each wheelset from its resultant (the rigid wheelset's contacts at +-b, the
+   lateral force at the wheelset centre): out[3k] = Fz/2 - Mx/(2b) (left), out[3k + 1] =
+   Fz/2 + Mx/(2b) (right), out[3k + 2] = 1 while both are positive, else 0. */
+void vehicle_wheel_loads(const VehicleModel *m, double out[12]);
+
+/* 0 if the contact parameter delta0 [m] is 0 (the native vehicle has rigid contact only; the
+   Hertz contact of delta0 > 0 is the pythonfmu Vehicle's), else 1 with a message naming it. */
+int vehicle_check_contact(double delta0, char *message, size_t size);
+
 #endif
