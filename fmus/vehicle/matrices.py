@@ -66,6 +66,10 @@ WHEELSET_MOTION_NAMES = (WHEELSET_DOFS + tuple(f"v{dof}" for dof in WHEELSET_DOF
 #: positive down) [N]. ``Vehicle.fmu`` outputs them as ``wheelset[k].<name>`` (wheelset inertia
 #: included) and ``wheelset[k].<name>_s`` (without it).
 WHEEL_FORCE_NAMES = ("Fy", "Mx", "Fz")
+#: The two wheels of a wheelset: ``Fz_left``, ``Fz_right`` (wheel loads at ``y = ±b``, positive
+#: down) [N] and ``contact`` (1 while both carry load) [1]; ``Vehicle.fmu`` outputs them as
+#: ``wheelset[k].<name>``.
+WHEEL_CONTACT_NAMES = ("Fz_left", "Fz_right", "contact")
 
 #: Names of the 15 free DOFs, in kernel order.
 DOF_NAMES = tuple(f"{body}.{dof}" for body in BODY_NAMES for dof in BODY_DOF_NAMES)

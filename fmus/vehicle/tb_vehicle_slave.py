@@ -53,8 +53,8 @@ try:  # inside the FMU: the bundled private copy (a name no other FMU or host us
     from tb_vehicle_lib.vehicle.hertz import (HertzVehicleModel, hertz_wheelset_frequency,
                                               static_wheel_load)
     from tb_vehicle_lib.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET,
-                                                 WHEEL_FORCE_NAMES, WHEELSET_MOTION_NAMES,
-                                                 vehicle_matrices)
+                                                 WHEEL_CONTACT_NAMES, WHEEL_FORCE_NAMES,
+                                                 WHEELSET_MOTION_NAMES, vehicle_matrices)
     from tb_vehicle_lib.vehicle.params import TRAILER, VehicleParams
     from tb_vehicle_lib.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess,
                                               Variable, guard_entries)
@@ -64,7 +64,8 @@ except ModuleNotFoundError as exc:  # in-process, from the source tree
     from fmus.vehicle.kernel import VehicleModel
     from fmus.vehicle.hertz import (HertzVehicleModel, hertz_wheelset_frequency,
                                     static_wheel_load)
-    from fmus.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET, WHEEL_FORCE_NAMES,
+    from fmus.vehicle.matrices import (BODY_DOF_NAMES, BODY_NAMES, N_WHEELSET,
+                                       WHEEL_CONTACT_NAMES, WHEEL_FORCE_NAMES,
                                        WHEELSET_MOTION_NAMES, vehicle_matrices)
     from fmus.vehicle.params import TRAILER, VehicleParams
     from fmus.slave_support import (FmiInputError, Lifecycle, RealTable, TableAccess, Variable,
@@ -143,11 +144,12 @@ _H_REL_TOL = 1e-9
 #: Under Hertz contact, at least this many (sub-)steps per period of the wheelset's contact mode.
 _HERTZ_STEPS_PER_PERIOD = 20
 #: Per-wheelset contact outputs after the body motions in the output buffer.
-_CONTACT_OUTPUTS = (
-    ("Fz_left", "wheel load of the left wheel (contact at +b), positive down [N]"),
-    ("Fz_right", "wheel load of the right wheel (contact at -b), positive down [N]"),
-    ("contact", "1 while both wheels carry load, 0 once one has lifted [1]"),
-)
+_CONTACT_TEXT = {
+    "Fz_left": "wheel load of the left wheel (contact at +b), positive down [N]",
+    "Fz_right": "wheel load of the right wheel (contact at -b), positive down [N]",
+    "contact": "1 while both wheels carry load, 0 once one has lifted [1]",
+}
+_CONTACT_OUTPUTS = tuple((name, _CONTACT_TEXT[name]) for name in WHEEL_CONTACT_NAMES)
 _H_DEFAULT = 1e-3
 #: FMI version of this adapter (3 in the copy that fmus/build.py derives for FMI 3.0)
 FMI_VERSION = 2

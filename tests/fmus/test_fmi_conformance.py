@@ -91,7 +91,8 @@ def test_vehicle_outputs_are_calculated_initial_unknowns_without_feedthrough(fmu
     root = description(fmus_dir / "Vehicle.fmu")
     var = variables(root)
     outputs = {i for i, v in var.values() if v.get("causality") == "output"}
-    assert len(outputs) == 66
+    assert len(outputs) == 78  # 4 wheelsets × 12 (x, Fy, Mx, Fz and their _s, m, J, Fz_left,
+    # Fz_right, contact) + 3 bodies × 10
     for i, v in var.values():
         if i in outputs:
             # their values at t = 0 depend on parameters (x0, masses): FMI 2.0 Table 2.2.7

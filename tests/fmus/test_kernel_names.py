@@ -55,6 +55,7 @@ def test_vehicle_variables_are_built_from_the_kernel_names():
     expected |= {f"wheelset[{k}].{f}{s}" for k in wheelsets
                  for f in vehicle.WHEEL_FORCE_NAMES for s in ("", "_s")}
     expected |= {f"wheelset[{k}].{q}" for k in wheelsets for q in ("x", "m", "J")}
+    expected |= {f"wheelset[{k}].{q}" for k in wheelsets for q in vehicle.WHEEL_CONTACT_NAMES}
     assert outputs == expected
     assert set(vehicle.DOF_NAMES) == {f"{b}.{q}" for b in vehicle.BODY_NAMES
                                       for q in vehicle.BODY_DOF_NAMES}
