@@ -88,10 +88,14 @@ def pem_refusal(study: Study) -> tuple[str, str] | None:
     if not study.track.fields:
         return ("track.irregularity", "is 'none': PEM needs a random irregularity "
                                       "(vertical, alignment, cross-level or all)")
+    if study.track.profile:
+        return ("track.profile", "adds a deterministic profile; PEM gives the moments of the "
+                                 "zero-mean random irregularity only")
     cls = engine_class(PEM_ENGINE)
-    if not cls.linear_in_irregularity:
+    if not cls.linear_for(study):
         return ("engine", f"the {cls.name} engine does not declare itself linear in the "
-                          "irregularity, so pseudo-excitation moments would not be exact")
+                          "irregularity for this study (e.g. [contact] model = 'hertz': a wheel "
+                          "may lift), so pseudo-excitation moments would not be exact")
     if not cls.supports_batch:
         return ("engine", f"the {cls.name} engine does not integrate samples together, which "
                           "the pseudo-excitation columns need")

@@ -328,20 +328,24 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str) -> st
     ------
     StudyError
         The closure asked for where it is not exact: an MCS (its maxima are its estimate), or an
-        engine whose equations are not declared linear in the irregularity
-        (:attr:`~orchestrator.engines.base.Engine.linear_in_irregularity`, the declaration PEM
-        relies on too).
+        engine whose equations are not declared linear in the irregularity for this study
+        (:meth:`~orchestrator.engines.base.Engine.linear_for`, the declaration PEM relies on
+        too).
     """
+    # a measured profile adds a deterministic part the closure's zero-mean paths do not carry
+    linear = cls.linear_for(study) and not study.track.profile
     if extreme == "auto":
-        return "gaussian" if method == "pdem" and \
+        return "gaussian" if method == "pdem" and linear and \
             study.track.representation == "random-function" else "samples"
     if extreme == "gaussian":
         if method != "pdem":
             raise StudyError("extreme", "the Gaussian closure estimates the maximum from "
                                         "PDEM points; an MCS's own maxima are its estimate")
-        if not cls.linear_in_irregularity:
+        if not linear:
             raise StudyError("extreme", f"'gaussian' needs a model linear in the irregularity, "
-                                        f"and the {cls.name} engine does not declare it")
+                                        f"and the {cls.name} engine does not declare it for "
+                                        "this study (e.g. [contact] model = 'hertz': a wheel "
+                                        "may lift, or a deterministic track.profile)")
     return extreme
 
 

@@ -34,8 +34,24 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 __all__ = ["WheelRailInterface", "irregularity_model", "irregularity_sample",
+           "carried_wheelset_inertia",
            "fixed_frequency_model"]
 
+
+
+def carried_wheelset_inertia(study: Study) -> tuple[np.ndarray, np.ndarray]:
+    """``(m, J)`` the bridge carries at each contact [kg, kg·m²], shape (n_contacts,) each.
+
+    Under rigid contact the wheelset's mass and roll inertia ride on the deck (Eq. 12a); under
+    Hertz contact they are the vehicle's own DOFs, and the bridge carries nothing (the vehicle
+    FMU reports 0, and hands the bridge the Hertz forces and the lateral inertia itself).
+    """
+    cars = study.train.cars
+    if study.contact.hertz:
+        zero = np.zeros(4 * len(cars))
+        return zero, zero.copy()
+    return (np.repeat([c["m_w"] for c in cars], 4).astype(float),
+            np.repeat([c["J_wx"] for c in cars], 4).astype(float))
 
 
 def irregularity_model(study: Study):
@@ -63,8 +79,47 @@ def irregularity_model(study: Study):
     if tk.representation == "random-function":
         from track.random_function import RandomFunctionModel
 
-        return RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
+        model = RandomFunctionModel(model, tk.wavenumbers, tk.wavenumber_spacing)
+    if tk.profile:
+        from track.profile import read_profile
+
+        return ProfiledModel(model, read_profile(tk.profile))
     return model
+
+
+class ProfiledModel:
+    """A random irregularity model with a measured profile added to every sample.
+
+    A measured defect on a random track: ``sample(θ)`` is the model's sample plus the profile
+    (deterministic, unmodulated). Every other attribute is the model's.
+    """
+
+    def __init__(self, model, profile):
+        self.model = model
+        self.profile = profile
+
+    def __getattr__(self, name):
+        if name.startswith("__") or name in ("model", "profile"):  # copy and pickle: no recursion
+            raise AttributeError(name)
+        return getattr(self.model, name)
+
+    def sample(self, point):
+        return _SumOfIrregularities(self.model.sample(point), self.profile)
+
+
+class _SumOfIrregularities:
+    """``evaluate`` and ``evaluate_moving`` of two irregularities, summed."""
+
+    def __init__(self, first, second):
+        self.parts = (first, second)
+
+    def evaluate(self, x):
+        a, b = (p.evaluate(x) for p in self.parts)
+        return tuple(u + w for u, w in zip(a, b))
+
+    def evaluate_moving(self, x0, dx, n_instants):
+        a, b = (p.evaluate_moving(x0, dx, n_instants) for p in self.parts)
+        return tuple(u + w for u, w in zip(a, b))
 
 
 def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
@@ -85,6 +140,8 @@ def fixed_frequency_model(study: Study, n_wavenumbers: int | None = None):
     model = irregularity_model(study)
     if model is None:
         return None
+    if isinstance(model, ProfiledModel):  # PEM refuses a profile (pem_refusal); its random part
+        model = model.model
     base = getattr(model, "base", model)
     return RandomFunctionModel(base, study.track.wavenumbers if n_wavenumbers is None
                                else int(n_wavenumbers), study.track.wavenumber_spacing)
@@ -105,8 +162,14 @@ def irregularity_sample(study: Study, seed: int | None = None,
 
     Returns
     -------
-    track.irregularity.TrackIrregularity or None
+    track.irregularity.TrackIrregularity or track.profile.TrackProfile or None
+        The study's measured profile (``track.profile``) if it names one: deterministic, it
+        takes the place of a random sample.
     """
+    if study.track.profile:
+        from track.profile import read_profile
+
+        return read_profile(study.track.profile)
     model = irregularity_model(study)
     if model is None:
         return None

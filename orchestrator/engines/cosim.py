@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..coupling.algorithms import make_algorithm
-from ..coupling.interface import WheelRailInterface
+from ..coupling.interface import WheelRailInterface, carried_wheelset_inertia
 from ..coupling.layout import TimeGrid, TrainLayout, time_grid, train_layout
 from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
 from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, N_WHEELSETS, OFF_BRIDGE_X, \
@@ -32,6 +32,7 @@ from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, N_WHEELSETS, OF
 from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
 from ..fmi.vehicle_fmus import vehicle_plan
+from ..errors import StudyError
 from .base import Engine
 from .result import RunResult
 
@@ -196,6 +197,7 @@ class CosimSystem:
         for i, v in enumerate(self.vehicles):
             params = dict(self.study.train.cars[i])
             params.update(speed=grid.speed, x0=float(fronts[i]))
+            params.update(self.study.contact.fmu_parameters(self.study.train.cars[i]))
             v.initialize(params, 0.0, inputs=(self.veh_in_ports[i],))
         self.bridge.initialize(self.study.bridge.fmu_parameters(), 0.0)
         self.br_in[0] = OFF_BRIDGE_X
@@ -210,12 +212,11 @@ class CosimSystem:
         m, j = self.br_mass[0, :nw], self.br_mass[1, :nw]
         self._signed_inertia[:] = (m, -m, -j)
         self.bridge.set(self.br_mass_port)
-        study_m = np.repeat([c["m_w"] for c in self.study.train.cars], N_WHEELSETS)
-        study_j = np.repeat([c["J_wx"] for c in self.study.train.cars], N_WHEELSETS)
+        study_m, study_j = carried_wheelset_inertia(self.study)
         if not (np.array_equal(self.br_mass[0, :nw], study_m)
                 and np.array_equal(self.br_mass[1, :nw], study_j)):
             raise ValueError("the vehicles report wheelset m/J that differ from the study's "
-                             "m_w/J_wx")
+                             "m_w/J_wx (0 under Hertz contact)")
         expected = self.layout.contact_positions(np.array([grid.x_start]))[0]
         reported = self.vehicle_positions()
         if not np.allclose(reported, expected, rtol=0.0, atol=1e-9 * (1 + np.abs(expected).max())):
@@ -406,6 +407,11 @@ class CosimEngine(Engine):
     #: maps of the exchanged variables; the iterative coupling is linear up to its tolerance
     #: (docs/assumptions.md A130). What the Gaussian closure of the maxima asks.
     linear_in_irregularity = True
+
+    @classmethod
+    def linear_for(cls, study: Study) -> bool:
+        """Linear unless the wheels stand on Hertz springs (nonlinear, and a wheel may lift)."""
+        return cls.linear_in_irregularity and not study.contact.hertz
     #: Wall time of one step of the one-car system on one core [s] (``benchmarks/bench.py``,
     #: idle 2-core machine); a step of ``n`` cars costs about ``(1 + n) / 9`` of the 8-car one.
     STEP_S = 300e-6
@@ -413,6 +419,11 @@ class CosimEngine(Engine):
     def __init__(self, study: Study, fmu_dir: str | Path | None = None,
                  coupling: str | None = None):
 
+        if study.contact.rigid_convective:
+            raise StudyError("contact.convective",
+                             "is true, but the Bridge FMU hands the deck's rates at the contact "
+                             "point without the convective terms: run it with [engine] name = "
+                             "'monolithic', or use [contact] model = 'hertz' (which has them)")
         self.study = study
         self.coupling = coupling or study.coupling.name
         self.layout = train_layout(study.train.cars)
@@ -463,8 +474,7 @@ class CosimEngine(Engine):
         system = self.system
         cars = self.study.train.cars
         interface = WheelRailInterface(self.layout, self.grid, irregularity,
-                                       np.repeat([c["m_w"] for c in cars], N_WHEELSETS),
-                                       np.repeat([c["J_wx"] for c in cars], N_WHEELSETS))
+                                       *carried_wheelset_inertia(self.study))
         system.initialize(self.grid, None if interface.motion is None else interface.motion[0])
         recorder = Recorder(self.channels)
         algorithm = make_algorithm(

@@ -55,7 +55,7 @@ def test_rigid_bridge_gives_the_vehicle_alone_on_the_rail():
     params = VehicleParams(**dict(study.train.cars[0]))
     layout = train_layout(study.train.cars)
     grid = time_grid(study, layout)
-    x = layout.contact_positions(grid.front_positions)  # (n_points, 4)
+    x = layout.contact_positions(grid.front_positions)  # (n_instants, 4)
     r, r1, r2 = rail.evaluate(x)
     v = grid.speed
     car = VehicleModel(params, grid.h)
