@@ -17,6 +17,7 @@ from orchestrator.engines.registry import ENGINES, engine_class, make_engine
 TINY = {"train.cars": ["trailer"], "bridge.n_spans": 1, "bridge.n_elements": 10,
         "track.wavelength_min": 5.0, "track.n_components": 10, "run.dt": 0.002,
         "run.run_in": 0.0, "run.tail": 0.2, "track.irregularity": "vertical",
+        "track.wavenumbers": 1,  # the 4 Θ points below are more than its 2 N + 1 = 3
         "output.channels": ["bridge.span1.mid.*", "car1.body.az", "car1.wheelset1.Fz"]}
 
 

@@ -174,15 +174,18 @@ def test_pem_and_gaussian_closure_refuse_hertz(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "linear" in err and "hertz" in err
     assert not (tmp_path / "p.h5").exists()
-    from orchestrator.analysis.stochastic import extreme_estimator
+    from orchestrator.analysis.plan import _extreme_estimator
+    from orchestrator.engines.cosim import CosimEngine
     from orchestrator.engines.monolithic import MonolithicEngine
 
     study = load_study(hertz)
     assert not MonolithicEngine.linear_for(study)
     assert MonolithicEngine.linear_for(study.with_overrides({"contact.model": "rigid"}))
-    with pytest.raises(StudyError, match="extreme"):
-        extreme_estimator(study, "pdem", "gaussian")
-    assert extreme_estimator(study, "pdem", "auto") == "samples"
+    assert not CosimEngine.linear_for(study)  # the engine in use is asked, whichever it is
+    for engine in (MonolithicEngine, CosimEngine):
+        with pytest.raises(StudyError, match="extreme"):
+            _extreme_estimator(study, engine, "pdem", "gaussian")
+        assert _extreme_estimator(study, engine, "pdem", "auto") == "samples"
 
 
 def test_profile_spline_reproduces_a_cubic_and_is_zero_outside(tmp_path):
