@@ -207,8 +207,9 @@ def build_all(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS,
               native: bool = False, fmi: int = 2) -> tuple[Path, Path]:
     """Build both FMUs; return ``(vehicle_fmu, bridge_fmu)``.
 
-    With ``native``, also compile ``VehicleNative.fmu`` (the C vehicle, ``fmus/native.py``) from
-    the freshly built ``Vehicle.fmu``'s interface into the same directory. ``fmi = 3`` builds FMI
+    With ``native``, also compile ``VehicleNative.fmu`` (the C vehicle, ``fmus/native.py``) and
+    ``BridgeNative.fmu`` (the C bridge, ``fmus/native_bridge.py``) from the freshly built
+    pythonfmu FMUs' interfaces into the same directory. ``fmi = 3`` builds FMI
     3.0 Co-Simulation FMUs with pythonfmu3 (same variables, units and behaviour); the native
     vehicle is FMI 2.0 only, so ``native`` with ``fmi = 3`` is refused.
     """
@@ -216,8 +217,11 @@ def build_all(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS,
     if native and fmi == 3:
         raise ValueError("the native C vehicle is FMI 2.0 only: build it with fmi = 2")
     vehicle = build_vehicle(out_dir, fmi)
+    bridge = build_bridge(out_dir, n_contacts, fmi)
     if native:
         from .native import build_native_vehicle
+        from .native_bridge import build_native_bridge
 
         build_native_vehicle(out_dir, vehicle)
-    return vehicle, build_bridge(out_dir, n_contacts, fmi)
+        build_native_bridge(out_dir, bridge)
+    return vehicle, bridge

@@ -36,7 +36,7 @@ def _sources_hash(n_contacts: int) -> str:
     root = Path(__file__).resolve().parent
     digest = hashlib.sha256(f"n_contacts={n_contacts}\n".encode())
     for path in sorted(root.rglob("*")):
-        if path.suffix in (".py", ".md", ".c", ".h") and "__pycache__" not in path.parts:
+        if path.suffix in (".py", ".md", ".c", ".cpp", ".h") and "__pycache__" not in path.parts:
             digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
@@ -106,10 +106,12 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
     -------
     (Path, Path)
         ``Vehicle.fmu`` (pythonfmu) and ``Bridge.fmu``; the entry also holds
-        ``VehicleNative.fmu`` beside them when CMake and a C compiler were found.
+        ``VehicleNative.fmu`` beside them when CMake and a C compiler were found, and
+        ``BridgeNative.fmu`` when a C++ compiler and the Eigen headers were found as well.
     """
     from .build import DEFAULT_CONTACTS, build_all
     from .native import build_native_vehicle, compiler_available
+    from .native_bridge import bridge_build_tools_missing, build_native_bridge
 
     n = max(int(n_contacts), DEFAULT_CONTACTS)
     entry = cache_dir() / (f"fmus-{_sources_hash(n)}-nc{n}" + ("-fmi3" if fmi == 3 else ""))
@@ -126,7 +128,7 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
     logger.info("building the FMUs into the cache %s (once per version of fmus/)", entry)
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))
     try:
-        vehicle, _ = build_all(tmp, n) if fmi == 2 else build_all(tmp, n, fmi=3)
+        vehicle, bridge = build_all(tmp, n) if fmi == 2 else build_all(tmp, n, fmi=3)
         missing = compiler_available() if fmi == 2 else "the native vehicle is FMI 2.0 only"
         if missing is None:
             try:
@@ -136,6 +138,15 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
         if missing:
             logger.warning("the native vehicle FMU is not built (%s): the cars run the "
                            "pythonfmu Vehicle.fmu", missing)
+        missing = bridge_build_tools_missing() if fmi == 2 else "the native bridge is FMI 2.0 only"
+        if missing is None:
+            try:
+                build_native_bridge(tmp, bridge)
+            except RuntimeError as exc:  # a broken toolchain must not stop the python bridge
+                missing = str(exc)
+        if missing:
+            logger.warning("the native bridge FMU is not built (%s): the bridge runs the "
+                           "pythonfmu Bridge.fmu", missing)
         try:
             tmp.rename(entry)
         except OSError:  # another process finished first

@@ -72,7 +72,7 @@ from ..coupling.observers import channel_catalogue
 from ..engines.registry import engine_class, make_engine
 from ..errors import StudyError
 from ..fmi.locate import fmu_record, locate_fmus
-from ..fmi.vehicle_fmus import vehicle_plan
+from ..fmi.vehicle_fmus import bridge_choice, vehicle_plan
 from ..io.filelock import check_output_folder, output_lock
 from ..io.results import ResultFileError, ResultWriter, check_resumable
 from ..report.figures import plot_stochastic
@@ -360,6 +360,14 @@ def _vehicle_fmu_label(study: Study, fmu_dir: str | None) -> str:
     return vehicle_plan(study, vehicle).label
 
 
+def _bridge_fmu_label(study: Study, fmu_dir: str | None) -> str:
+    """The bridge FMU the co-simulation will run (``"native"`` or ``"python"``), checked now."""
+    _, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
+                            n_contacts=train_layout(study.train.cars).n_contacts,
+                            fmi=study.engine.fmi)
+    return bridge_choice(study, bridge)[1]
+
+
 def _check_size(study: Study, engine: str | None, settings: StochasticSettings | None,
                 n_samples: int, n_dim: int, setting: str, out) -> None:
     """Refuse, before the points are drawn, a study that cannot fit (:mod:`.budget`).
@@ -533,6 +541,7 @@ def _run_locked(study: Study, method: str, points: np.ndarray, probabilities: np
     attrs = dict(meta)
     if engine_class(engine).runs_fmus:  # which vehicle FMUs; a bad [train.fmus] stops here
         attrs["vehicle_fmu"] = _vehicle_fmu_label(study, settings.fmu_dir)
+        attrs["bridge_fmu"] = _bridge_fmu_label(study, settings.fmu_dir)
     keep = settings.keep_samples
     if keep is None:
         keep = default_keep_samples(method, n)

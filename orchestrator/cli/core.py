@@ -30,6 +30,10 @@ def _cmd_build(args) -> int:
 
         print(f"wrote {vehicle.parent / NATIVE_VEHICLE_FMU}")
     print(f"wrote {bridge}")
+    if args.native:
+        from fmus.native_bridge import NATIVE_BRIDGE_FMU
+
+        print(f"wrote {bridge.parent / NATIVE_BRIDGE_FMU}")
     return 0
 
 
@@ -79,7 +83,7 @@ def _cmd_run(args) -> int:
         "engine.name": args.engine, "coupling.name": args.coupling,
         "train.speed_kmh": args.speed, "track.irregularity": args.irregularity,
         "track.seed": args.seed, "run.dt": args.dt, "engine.fmu_dir": args.fmu_dir,
-        "engine.vehicle_fmu": args.vehicle_fmu})
+        "engine.vehicle_fmu": args.vehicle_fmu, "engine.bridge_fmu": args.bridge_fmu})
     grid = time_grid(study)
     with tqdm(total=grid.n_steps, unit="step", desc="run", disable=args.quiet,
               mininterval=0.5) as bar:
@@ -109,6 +113,12 @@ def _cmd_export_ssp(args) -> int:
     path = export_ssp(study, args.out)
     print(f"wrote {path}")
     return 0
+
+
+def _add_bridge_fmu_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bridge-fmu", choices=["auto", "native", "python"], default=None,
+                   help="bridge FMU: the C BridgeNative.fmu, the pythonfmu Bridge.fmu, or auto = "
+                        "native where it was built (default: the study's engine.bridge_fmu)")
 
 
 def _add_vehicle_fmu_argument(p: argparse.ArgumentParser) -> None:
@@ -173,6 +183,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
     _add_vehicle_fmu_argument(p)
+    _add_bridge_fmu_argument(p)
     p.add_argument("--out", required=True, metavar="FILE.h5",
                    help="result file (an earlier single run there is replaced)")
     p.add_argument("--overwrite", action="store_true",

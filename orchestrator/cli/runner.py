@@ -103,7 +103,8 @@ def _run_once_locked(study: Study, out: Path, seed, plot_dir, progress, fmu_dir,
 def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
                fmi: int = 2) -> tuple[Path, Path]:
     """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``); with
-    ``native`` also ``VehicleNative.fmu`` (the C vehicle; needs CMake and a C compiler). ``fmi``
+    ``native`` also ``VehicleNative.fmu`` and ``BridgeNative.fmu`` (the C vehicle and bridge;
+    need CMake, a C and C++ compiler and the Eigen headers). ``fmi``
     is the FMI version (2: pythonfmu, 3: pythonfmu3; the native vehicle is FMI 2.0 only)."""
     if fmi not in (2, 3) or isinstance(fmi, bool):
         raise StudyError("--fmi", f"must be 2 or 3, got {fmi!r}")
@@ -121,9 +122,15 @@ def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
     if native:
         from fmus.native import compiler_available
 
+        from fmus.native_bridge import bridge_build_tools_missing
+
         missing = compiler_available()
         if missing:
             raise StudyError("--native", f"needs CMake and a C compiler: {missing}")
+        missing = bridge_build_tools_missing()
+        if missing:
+            raise StudyError("--native", f"the native bridge needs a C++ compiler and the Eigen "
+                                         f"headers: {missing}")
     return build_all(out, int(n_contacts), native=native, fmi=fmi)
 
 

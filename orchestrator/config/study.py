@@ -77,6 +77,8 @@ MAX_SPEED_KMH = 600.0
 
 #: ``[engine] vehicle_fmu``: the C vehicle, the pythonfmu vehicle, or native where it was built.
 VEHICLE_FMU_CHOICES = ("auto", "native", "python")
+#: ``[engine] bridge_fmu``: the C bridge, the pythonfmu bridge, or native where it was built.
+BRIDGE_FMU_CHOICES = ("auto", "native", "python")
 #: ``[engine] fmi``: the FMI version of the Vehicle and Bridge FMUs the co-simulation runs.
 FMI_VERSIONS = (2, 3)
 
@@ -246,13 +248,16 @@ class EngineConfig:
     ``vehicle_fmu`` is ``"native"`` (the C ``VehicleNative.fmu``), ``"python"`` (the pythonfmu
     ``Vehicle.fmu``) or ``"auto"``: native where it was built, python otherwise
     (:mod:`orchestrator.fmi.vehicle_fmus`). ``fmi`` is the FMI version of the Vehicle and Bridge
-    FMUs (2: pythonfmu, 3: pythonfmu3); the native vehicle is FMI 2.0 only.
+    FMUs (2: pythonfmu, 3: pythonfmu3); the native vehicle is FMI 2.0 only. ``bridge_fmu`` makes
+    the same choice for the bridge: the C ``BridgeNative.fmu``, the pythonfmu ``Bridge.fmu``, or
+    ``"auto"`` (:func:`orchestrator.fmi.vehicle_fmus.bridge_choice`); FMI 2.0 only as well.
     """
 
     name: str
     fmu_dir: str
     vehicle_fmu: str = "auto"
     fmi: int = 2
+    bridge_fmu: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -678,7 +683,12 @@ def _engine(en: Mapping, train: TrainConfig) -> EngineConfig:
         raise StudyError("engine.fmu_dir", f"must be a directory path (text), got {fmu_dir!r}")
     engine = EngineConfig(name=_choice(en, "name", "engine", tuple(ENGINES)), fmu_dir=fmu_dir,
                           vehicle_fmu=_choice(en, "vehicle_fmu", "engine", VEHICLE_FMU_CHOICES),
-                          fmi=_fmi_version(en))
+                          fmi=_fmi_version(en),
+                          bridge_fmu=_choice(en, "bridge_fmu", "engine", BRIDGE_FMU_CHOICES))
+    if engine.fmi == 3 and engine.bridge_fmu == "native":
+        raise StudyError("engine.bridge_fmu", "is 'native', but the native C bridge is FMI 2.0 "
+                                              "only: with engine.fmi = 3 choose 'python' or "
+                                              "'auto'")
     if engine.fmi == 3 and engine.vehicle_fmu == "native":
         raise StudyError("engine.vehicle_fmu", "is 'native', but the native C vehicle is FMI 2.0 "
                                                "only: with engine.fmi = 3 choose 'python' or "

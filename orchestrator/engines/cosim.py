@@ -30,7 +30,7 @@ from ..coupling.observers import Recorder, SignalBoard, channel_catalogue
 from ..coupling.variables import MONITOR_NAMES, MOTION_SUFFIXES, OFF_BRIDGE_X, VEHICLE_OUTPUTS
 from ..fmi.locate import locate_fmus
 from ..fmi.slaves import FmuArchive, NonFiniteValueError
-from ..fmi.vehicle_fmus import vehicle_plan
+from ..fmi.vehicle_fmus import bridge_choice, vehicle_plan
 from .base import Engine
 from .result import RunResult
 
@@ -414,6 +414,7 @@ class CosimEngine(Engine):
             fmu_dir or study.engine.fmu_dir or None, n_contacts=self.layout.n_contacts,
             fmi=study.engine.fmi)
         self.vehicle_plan = vehicle_plan(study, self.vehicle_fmu)
+        self.bridge_fmu, self.bridge_kind = bridge_choice(study, self.bridge_fmu)
         self.channels = study.output.select(
             list(channel_catalogue(study.train.n_cars, study.bridge.n_spans)))
         self._system: CosimSystem | None = None
@@ -479,6 +480,7 @@ class CosimEngine(Engine):
             wall_time=wall,
             meta={"engine": self.name, "coupling": self.coupling, "h": self.grid.h,
                   "n_steps": self.grid.n_steps, "vehicle_fmu": self.vehicle_plan.label,
+                  "bridge_fmu": self.bridge_kind,
                   "fmi": self.study.engine.fmi,
                   "iterations_max": int(algorithm.iterations.max(initial=1)),
                   "iterations_mean": float(algorithm.iterations.mean()) if

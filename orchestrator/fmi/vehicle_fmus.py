@@ -35,11 +35,14 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["VehiclePlan", "vehicle_plan", "interface_problems", "REQUIRED_INPUTS",
-           "REQUIRED_OUTPUTS", "REQUIRED_PARAMETERS", "NATIVE_FILE"]
+__all__ = ["VehiclePlan", "vehicle_plan", "bridge_choice", "interface_problems",
+           "REQUIRED_INPUTS", "REQUIRED_OUTPUTS", "REQUIRED_PARAMETERS", "NATIVE_FILE",
+           "NATIVE_BRIDGE_FILE"]
 
 #: File name of the native vehicle beside ``Vehicle.fmu`` (``fmus.native.NATIVE_VEHICLE_FMU``).
 NATIVE_FILE = "VehicleNative.fmu"
+#: File name of the native bridge beside ``Bridge.fmu`` (``fmus.native_bridge.NATIVE_BRIDGE_FMU``).
+NATIVE_BRIDGE_FILE = "BridgeNative.fmu"
 #: Inputs the master sets every step: the wheelset motion imposed by the rail.
 REQUIRED_INPUTS: tuple[str, ...] = tuple(
     f"wheelset[{k}].{m}" for m in MOTION_SUFFIXES for k in range(1, 5))
@@ -182,3 +185,41 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
     plan = VehiclePlan(tuple(paths), tuple(kinds))
     logger.info("vehicle FMUs: %s", plan.label)
     return plan
+
+
+def bridge_choice(study: Study, python_bridge: str | Path) -> tuple[Path, str]:
+    """The bridge FMU ``study`` runs, by ``engine.bridge_fmu``, and its kind.
+
+    Parameters
+    ----------
+    study : Study
+        Its ``engine.bridge_fmu`` and ``engine.fmi``.
+    python_bridge : str or Path
+        The pythonfmu ``Bridge.fmu``; the native one is looked for beside it.
+
+    Returns
+    -------
+    (Path, str)
+        The FMU and ``"native"`` or ``"python"`` (recorded in a result's ``bridge_fmu``).
+
+    Raises
+    ------
+    StudyError
+        ``engine.bridge_fmu = "native"`` but no native bridge was built beside ``python_bridge``.
+    """
+    python_bridge = Path(python_bridge)
+    native = python_bridge.parent / NATIVE_BRIDGE_FILE
+    choice = study.engine.bridge_fmu
+    have_native = study.engine.fmi == 2 and native.is_file()
+    if choice == "native" and not have_native:
+        raise StudyError("engine.bridge_fmu",
+                         f"is 'native' but {native} does not exist (build it with trainbridge "
+                         f"build `native` `out` {python_bridge.parent}, which needs CMake, a C "
+                         "and C++ compiler and the Eigen headers), or choose 'python'")
+    if choice == "native" or (choice == "auto" and have_native):
+        logger.info("bridge FMU: native (%s)", native)
+        return native, "native"
+    if choice == "auto":
+        logger.info("bridge FMU: python (%s; no %s beside it%s)", python_bridge,
+                    NATIVE_BRIDGE_FILE, "" if study.engine.fmi == 2 else ": engine.fmi is 3")
+    return python_bridge, "python"
