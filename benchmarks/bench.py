@@ -20,7 +20,13 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
 
 ``cosim_native_us_per_step``
     The same with the 8 cars on the native (C) ``VehicleNative.fmu`` (``cosim_us_per_step`` keeps
-    the pythonfmu ``Vehicle.fmu``). Target ≤ 160 µs per macro step.
+    the pythonfmu ``Vehicle.fmu``; the bridge is the pythonfmu ``Bridge.fmu`` in both). Target ≤ 160
+    µs per macro step.
+
+``cosim_all_native_us_per_step``
+    The same with every FMU native (the cars and ``BridgeNative.fmu``), measured in the same run
+    as ``cosim_native_us_per_step`` (alternating, the better of two each), with its split and
+    ``cosim_all_native_ratio`` = all-native ÷ native-vehicles. Target ratio ≤ 0.4.
 
 ``gpdee_fraction``
     GPDEE time of one channel (``bridge.span1.mid.az``, default study, 300 GP points, 201 nodes)
@@ -60,14 +66,15 @@ import numpy as np
 logger = logging.getLogger("benchmarks")
 
 
-def _cosim_system(fmu_dir, vehicle_fmu="python"):
+def _cosim_system(fmu_dir, vehicle_fmu="python", bridge_fmu="python"):
     from orchestrator.coupling.algorithms import make_algorithm
     from orchestrator.engines.cosim import CosimEngine
     from orchestrator.coupling.interface import WheelRailInterface
     from orchestrator.coupling.observers import Recorder
     from orchestrator.config.study import load_study
 
-    study = load_study(overrides={"track.irregularity": "none", "engine.vehicle_fmu": vehicle_fmu})
+    study = load_study(overrides={"track.irregularity": "none", "engine.vehicle_fmu": vehicle_fmu,
+                                  "engine.bridge_fmu": bridge_fmu})
     engine = CosimEngine(study, fmu_dir=fmu_dir)
     system = engine.system
 
@@ -97,9 +104,9 @@ def _timed(obj, name: str, bucket: str, totals: dict) -> None:
 
 
 def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "python",
-                      key: str = "cosim") -> dict:
+                      key: str = "cosim", bridge_fmu: str = "python") -> dict:
     """µs per co-simulation macro step (default case) and the split of that time."""
-    engine, system, fresh_algorithm = _cosim_system(fmu_dir, vehicle_fmu)
+    engine, system, fresh_algorithm = _cosim_system(fmu_dir, vehicle_fmu, bridge_fmu)
     try:
         n_steps = min(n_steps, engine.grid.n_steps)
         alg = fresh_algorithm()
@@ -136,8 +143,20 @@ def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "pyt
 
 
 def cosim_native_us_per_step(fmu_dir=None, n_steps: int = 2000) -> dict:
-    """:func:`cosim_us_per_step` with the 8 cars on the native (C) ``VehicleNative.fmu``."""
-    return cosim_us_per_step(fmu_dir, n_steps, vehicle_fmu="native", key="cosim_native")
+    """:func:`cosim_us_per_step` with the 8 cars on the native (C) ``VehicleNative.fmu``, and
+    (``cosim_all_native_*``, in the same run, alternating) with the bridge on
+    ``BridgeNative.fmu`` as well."""
+    out = {}
+    for _ in range(2):  # alternate, keep the better of two: both see the same machine load
+        for bridge, key in (("python", "cosim_native"), ("native", "cosim_all_native")):
+            r = cosim_us_per_step(fmu_dir, n_steps, vehicle_fmu="native", key=key,
+                                  bridge_fmu=bridge)
+            if f"{key}_us_per_step" not in out or \
+                    r[f"{key}_us_per_step"] < out[f"{key}_us_per_step"]:
+                out.update(r)
+    out["cosim_all_native_ratio"] = (out["cosim_all_native_us_per_step"]
+                                     / out["cosim_native_us_per_step"])
+    return out
 
 
 _STOCHASTIC_CHANNEL = "bridge.span1.mid.az"

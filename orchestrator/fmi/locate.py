@@ -72,13 +72,15 @@ def locate_fmus(fmu_dir: str | Path | None = None, n_contacts: int = 32,
 
 def fmu_record(study: Study, fmu_dir: str | Path | None = None) -> str:
     """The FMUs a co-simulation of ``study`` will execute, as JSON for a result file's ``fmus``
-    attribute.
+    attribute (the bridge that runs: ``BridgeNative.fmu`` where ``engine.bridge_fmu`` picks it).
 
     Locates (and checks, :func:`locate_fmus`) the FMUs now, in the calling process, so that a
     missing or damaged FMU is refused before any computation. Callers ask only for engines that
     run FMUs (``Engine.runs_fmus``); an engine that runs none records ``"[]"``.
     """
-    paths = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
-                        n_contacts=train_layout(study.train.cars).n_contacts,
-                        fmi=study.engine.fmi)
-    return json.dumps(fmu_provenance(paths))
+    from .vehicle_fmus import bridge_choice
+
+    vehicle, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
+                                  n_contacts=train_layout(study.train.cars).n_contacts,
+                                  fmi=study.engine.fmi)
+    return json.dumps(fmu_provenance((vehicle, bridge_choice(study, bridge)[0])))

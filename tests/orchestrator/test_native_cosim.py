@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from fmus.native import compiler_available
+from fmus.native_bridge import bridge_build_tools_missing
 from orchestrator.cli.main import main
 from orchestrator.engines.cosim import CosimEngine
 from orchestrator.coupling.interface import irregularity_sample
@@ -36,7 +37,10 @@ def native_dir(tmp_path_factory):
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         assert main(["build", "--native", "--out", str(out)]) == 0
-    for name in ("Vehicle.fmu", "VehicleNative.fmu", "Bridge.fmu"):
+    names = ["Vehicle.fmu", "VehicleNative.fmu", "Bridge.fmu"]
+    if not bridge_build_tools_missing():
+        names.append("BridgeNative.fmu")
+    for name in names:
         assert (out / name).is_file() and f"wrote {out / name}" in printed.getvalue()
     return out
 
@@ -67,6 +71,82 @@ def test_default_crossing_native_equals_python(native_dir, python_crossing):
     assert python_crossing.meta["vehicle_fmu"] == "python"
     assert len(native.channels) > 300
     assert _worst(native, python_crossing) < 1e-9
+
+
+_NO_BRIDGE = bridge_build_tools_missing()
+needs_native_bridge = pytest.mark.skipif(bool(_NO_BRIDGE), reason=f"no native bridge: {_NO_BRIDGE}")
+
+
+def _worst_by_channel(result, reference):
+    return {c: np.abs(result.channels[c] - reference.channels[c]).max()
+            / max(reference.peak(c), 1e-300) for c in reference.channels}
+
+
+@needs_native_bridge
+def test_default_crossing_full_fe_native_bridge_equals_python_bridge(native_dir):
+    """Full FE (n_modes = 0, where the eigen-solution enters the damping constants only), native
+    cars: the native bridge against the pythonfmu bridge, all channels, 1e-9 of peak."""
+    base = {"output.channels": ALL_CHANNELS, "bridge.n_modes": 0}
+    python = _run({**base, "engine.bridge_fmu": "python"}, native_dir)
+    native = _run(base, native_dir)  # auto: native was built
+    assert (python.meta["bridge_fmu"], native.meta["bridge_fmu"]) == ("python", "native")
+    assert len(native.channels) > 300
+    assert _worst(native, python) < 1e-9
+
+
+@needs_native_bridge
+def test_default_crossing_modal_native_bridge_within_the_models_own_spread(native_dir,
+                                                                           python_crossing):
+    """The default 32 modes: every channel within 1e-9 of peak, or within twice the change of
+    the NumPy model itself when its span eigen-solution comes from SciPy's ``sygv`` instead of
+    NumPy's ``syevd`` (the monolithic engine, which runs the same kernel in-process: the modal
+    basis is ill-conditioned, so the reference carries this uncertainty; it is largest, about
+    1e-8, on the small lateral mid-span channels of a vertical-irregularity crossing)."""
+    import scipy.linalg
+
+    import fmus.bridge.kernel as km
+    from orchestrator.engines.monolithic import MonolithicEngine
+
+    native = _run({"output.channels": ALL_CHANNELS}, native_dir)
+    assert native.meta["bridge_fmu"] == "native"
+    assert python_crossing.meta["bridge_fmu"] == "native"  # the vehicle comparison's run
+    python = _run({"output.channels": ALL_CHANNELS, "engine.bridge_fmu": "python",
+                   "engine.vehicle_fmu": "python"}, native_dir)
+    study = load_study(overrides={"engine.name": "monolithic", "output.channels": ALL_CHANNELS})
+    runs = []
+    for eig in (None, lambda K, M: scipy.linalg.eigh(K, M, driver="gv")):
+        saved = km.eigh_generalized
+        km.eigh_generalized = eig or saved
+        try:
+            runs.append(MonolithicEngine(study).run(irregularity_sample(study)))
+        finally:
+            km.eigh_generalized = saved
+    spread = _worst_by_channel(runs[1], runs[0])
+    assert 1e-12 < max(spread.values()) < 1e-7
+    errors = _worst_by_channel(native, python)
+    bad = {c: (e, spread[c]) for c, e in errors.items() if e >= max(1e-9, 2 * spread[c])}
+    assert not bad, bad
+    assert sum(e < 1e-9 for e in errors.values()) > 0.9 * len(errors)
+
+
+@needs_native_bridge
+def test_result_file_records_the_bridge_fmu(native_dir, tmp_path):
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    for kind in ("native", "python"):
+        out = tmp_path / f"{kind}.h5"
+        assert main(["run", "--config", str(cfg), "--irregularity", "none", "--fmu-dir",
+                     str(native_dir), "--bridge-fmu", kind, "--out", str(out)]) == 0
+        with h5py.File(out) as f:
+            assert f.attrs["bridge_fmu"] == kind
+
+
+def test_native_bridge_requested_where_not_built_is_exit_2(tmp_path, fmu_dir, capsys):
+    """fmu_dir of the orchestrator tests holds the pythonfmu FMUs only."""
+    code = main(["run", "--irregularity", "none", "--bridge-fmu", "native", "--fmu-dir",
+                 str(fmu_dir), "--out", str(tmp_path / "r.h5")])
+    assert code == 2
+    assert "engine.bridge_fmu" in capsys.readouterr().err
 
 
 def test_mixed_train_equals_all_python(native_dir, python_crossing):
