@@ -27,7 +27,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from .native import HERE, FMI_HEADERS, _compile, _reference_xml, c_name, compiler_available
+from . import native
+from .native import FMI_HEADERS, HERE, _compile, _reference_xml, c_name
 
 logger = logging.getLogger(__name__)
 
@@ -64,7 +65,7 @@ def eigen_include_dir() -> Path | None:
 
 def bridge_build_tools_missing() -> str | None:
     """Why the native bridge cannot be built here, or ``None`` if it can."""
-    missing = compiler_available()
+    missing = native.compiler_available()  # CMake and a C compiler, as the native vehicle
     if missing:
         return missing
     if not any(shutil.which(cxx) for cxx in ("c++", "g++", "clang++")):

@@ -101,14 +101,20 @@ class CosimSystem:
     def _alloc_ports(self) -> None:
         nc, nw, ns = self.n_cars, self.n_wheelsets, self.n_slots
         n_spans = self.study.bridge.n_spans
+        n_mon = len(MONITOR_NAMES) * n_spans
+        # Every value read or derived per step (vehicle outputs, bridge outputs, wheel loads) in
+        # one contiguous block, so that check_finite is one reduction.
+        n_veh_out = nc * len(VEHICLE_OUTPUTS)
+        self._outputs = np.zeros(n_veh_out + 9 * ns + n_mon + 3 * nw)
         # vehicles
         self.veh_in = np.zeros((nc, 9, 4))
-        self.veh_out = np.zeros((nc, len(VEHICLE_OUTPUTS)))
+        self.veh_out = self._outputs[:n_veh_out].reshape(nc, len(VEHICLE_OUTPUTS))
         in_names = [f"wheelset[{k}].{m}" for m in MOTION_SUFFIXES for k in range(1, 5)]
         self.veh_in_ports = [v.port(in_names, self.veh_in[i].reshape(-1))
                              for i, v in enumerate(self.vehicles)]
         self.veh_out_ports = [v.port(VEHICLE_OUTPUTS, self.veh_out[i])
                               for i, v in enumerate(self.vehicles)]
+        self._vehicle_steps = tuple(zip(self.vehicles, self.veh_in_ports, self.veh_out_ports))
         # bridge
         self.br_in = np.zeros((4, ns))
         self.br_in[0] = OFF_BRIDGE_X
@@ -119,8 +125,7 @@ class CosimSystem:
                                    self.br_in[1:].reshape(-1))
         self.br_in_port = b.port(self.br_x_port.names + self.br_load_port.names,
                                  self.br_in.reshape(-1))
-        n_mon = len(MONITOR_NAMES) * n_spans
-        self.br_out = np.zeros(9 * ns + n_mon)
+        self.br_out = self._outputs[n_veh_out:n_veh_out + 9 * ns + n_mon]
         motion_names = [f"contact[{c}].{m}" for m in MOTION_SUFFIXES for c in slots]
         mon_names = [f"span[{s}].mid.{m}" for s in range(1, n_spans + 1) for m in MONITOR_NAMES]
         self.br_motion_port = b.port(motion_names, self.br_out[:9 * ns])
@@ -140,7 +145,7 @@ class CosimSystem:
         self._veh_in_by_field = self.veh_in.transpose(1, 0, 2)  # (9, n_cars, 4) view
         self._veh_loads = self.veh_out[:, :12].reshape(nc, 3, 4).transpose(1, 0, 2)
         # wheel forces on the rail at the step end (Fz, Fy, Mx) by contact, see update_wheel_loads
-        self.wheel_loads = np.zeros((3, nw))
+        self.wheel_loads = self._outputs[n_veh_out + 9 * ns + n_mon:].reshape(3, nw)
         self._loads_s = np.zeros((3, nw))
         self._acc_zyr = np.zeros((3, nw))  # buffers of update_wheel_loads
         self._tmp_zyr = np.zeros((3, nw))
@@ -346,8 +351,9 @@ class CosimSystem:
             v.get(p)
 
     def step_vehicles(self, t: float, h: float, rollback_possible: bool = False) -> None:
-        """Set inputs, step and read outputs of every vehicle."""
-        for v, pin, pout in zip(self.vehicles, self.veh_in_ports, self.veh_out_ports):
+        """Set inputs, step and read outputs of every vehicle (one fmi2SetReal, fmi2DoStep and
+        fmi2GetReal each)."""
+        for v, pin, pout in self._vehicle_steps:
             v.set(pin)
             v.do_step(t, h, rollback_possible)
             v.get(pout)
@@ -370,8 +376,7 @@ class CosimSystem:
         """Raise :class:`NonFiniteValueError` naming instance and variable of a NaN/inf output."""
         # One reduction per block in the common case; a sum is finite if every term is, unless it
         # overflows, so a non-finite sum is decided element-wise.
-        if math.isfinite(self.veh_out.sum()) and math.isfinite(self.br_out.sum()) and \
-                math.isfinite(self.wheel_loads.sum()):
+        if math.isfinite(self._outputs.sum()):  # veh_out, br_out and wheel_loads at once
             return
         if np.isfinite(self.veh_out).all() and np.isfinite(self.br_out).all() and \
                 np.isfinite(self.wheel_loads).all():

@@ -298,7 +298,9 @@ class Slave:
 
     def set(self, port: Port) -> None:
         """Write ``port.values`` to the FMU (one ``fmi2SetReal``)."""
-        self._check(self._set_real(self.component, port.vrs, port.n, port._ptr), "fmi2SetReal")
+        status = self._set_real(self.component, port.vrs, port.n, port._ptr)
+        if status:  # OK is 0: judged by _check only when it is not (the per-step path)
+            self._check(status, "fmi2SetReal")
 
     def set_integers(self, values: Mapping[str, float]) -> None:
         """Set Integer variables by name (one ``fmi2SetInteger``); each value must be whole."""
@@ -316,13 +318,16 @@ class Slave:
 
     def get(self, port: Port) -> None:
         """Read the FMU's values into ``port.values`` (one ``fmi2GetReal``)."""
-        self._check(self._get_real(self.component, port.vrs, port.n, port._ptr), "fmi2GetReal")
+        status = self._get_real(self.component, port.vrs, port.n, port._ptr)
+        if status:
+            self._check(status, "fmi2GetReal")
 
     def do_step(self, t: float, h: float, rollback_possible: bool = False) -> None:
         """``fmi2DoStep`` from ``t`` over ``h``; ``self.time`` becomes the step's start time."""
         self.time = t
-        self._check(self._do_step(self.component, t, h, 0 if rollback_possible else 1),
-                    "fmi2DoStep")
+        status = self._do_step(self.component, t, h, 0 if rollback_possible else 1)
+        if status:
+            self._check(status, "fmi2DoStep")
 
     # -- state (rollback) ---------------------------------------------------------------------
 
