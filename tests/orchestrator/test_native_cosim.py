@@ -8,6 +8,7 @@ crossing checks the C model, its FMI layer and the master's handling of either F
 import contextlib
 import io
 import zipfile
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -304,3 +305,36 @@ def test_build_cache_holds_the_native_vehicle_where_a_compiler_exists(tmp_path, 
     vehicle, _ = locate_fmus()
     assert not (vehicle.parent / "VehicleNative.fmu").exists()
     assert vehicle_plan(study, vehicle).kinds == ("python",)
+
+
+def test_cache_without_the_bridge_tools_falls_back_with_the_reason_logged(tmp_path, monkeypatch,
+                                                                          caplog):
+    """Where the native bridge cannot be built, the cache holds the pythonfmu FMUs, logs why, and
+    ``bridge_fmu = "auto"`` runs the pythonfmu bridge (``"native"`` is exit 2 naming the setting)."""
+    import logging
+
+    from orchestrator.fmi.locate import locate_fmus
+    from orchestrator.fmi.vehicle_fmus import bridge_choice
+
+    monkeypatch.setenv("TRAINBRIDGE_CACHE", str(tmp_path))
+    monkeypatch.setattr("fmus.native.compiler_available", lambda: "disabled by the test")
+    monkeypatch.setattr("fmus.native_bridge.bridge_build_tools_missing",
+                        lambda: "the Eigen 3 headers were not found (test)")
+
+    def fake_build(out, n_contacts, fmi=2):
+        paths = tuple(Path(out) / f"{name}.fmu" for name in ("Vehicle", "Bridge"))
+        for p in paths:
+            with zipfile.ZipFile(p, "w") as z:
+                z.writestr("modelDescription.xml", '<fmiModelDescription fmiVersion="2.0"/>')
+        return paths
+
+    monkeypatch.setattr("fmus.build.build_all", fake_build)
+    with caplog.at_level(logging.INFO):
+        _, bridge = locate_fmus(fmi=2)
+        path, kind = bridge_choice(load_study(), bridge)
+    assert (path, kind) == (bridge, "python")
+    assert "native bridge FMU is not built (the Eigen 3 headers were not found (test))" \
+        in caplog.text
+    assert "bridge FMU: python" in caplog.text
+    with pytest.raises(StudyError, match="engine.bridge_fmu"):
+        bridge_choice(load_study(overrides={"engine.bridge_fmu": "native"}), bridge)
