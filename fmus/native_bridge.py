@@ -118,7 +118,7 @@ def bridge_vars_header(root: ET.Element, guid: str) -> str:
     if n_contacts < 1:
         raise ValueError("the Bridge has no contact[c].x input")
 
-    def table(ctype, name, values, per_line=16):
+    def table(ctype, name, values):
         body = ", ".join(str(v) for v in values)
         return [f"static const {ctype} {name} = {{{body}}};"]
 
