@@ -34,7 +34,7 @@ from ..coupling.observers import channel_catalogue
 from ..engines.registry import engine_class
 from ..errors import StudyError
 from ..fmi.locate import fmu_record, locate_fmus
-from ..fmi.vehicle_fmus import vehicle_plan
+from ..fmi.vehicle_fmus import bridge_choice, vehicle_plan
 from ..io.filelock import check_output_folder
 from .budget import MEMORY_FRACTION, available_memory, check_budget, estimate, step_setting
 from .limits import channel_limits
@@ -280,6 +280,8 @@ class StochasticPlan:
         Channel name → ``(unit, description)`` for the file.
     vehicle_fmu : str or None
         The vehicle FMUs the co-simulation runs (``VehiclePlan.label``), None without FMUs.
+    bridge_fmu : str or None
+        The bridge FMU the co-simulation runs (``"native"`` or ``"python"``), None without FMUs.
     in_memory : tuple of str
         The channels whose histories the statistics need (the GPDEE's and the closure's) and
         that the run keeps in memory for them, as stored (rounded to the file's precision),
@@ -304,6 +306,7 @@ class StochasticPlan:
     grid: TimeGrid
     units: Mapping[str, tuple[str, str]] = field(default_factory=dict)
     vehicle_fmu: str | None = None
+    bridge_fmu: str | None = None
     in_memory: tuple[str, ...] = ()
 
     @property
@@ -511,13 +514,14 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
         raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
     if figures is not None:
         check_figure_folder(figures, "figures")
-    vehicle = None
+    vehicle = bridge_kind = None
     if cls.runs_fmus:  # which FMUs and vehicle FMUs; a bad [train.fmus] stops here
         meta["fmus"] = fmu_record(study, settings.fmu_dir)
-        found, _ = locate_fmus(settings.fmu_dir or study.engine.fmu_dir or None,
+        found, bridge = locate_fmus(settings.fmu_dir or study.engine.fmu_dir or None,
                                n_contacts=train_layout(study.train.cars).n_contacts,
                                fmi=study.engine.fmi)
         vehicle = vehicle_plan(study, found).label
+        bridge_kind = bridge_choice(study, bridge)[1]  # a missing native bridge stops here
     else:
         meta["fmus"] = "[]"
     meta["keep_samples"] = keep
@@ -535,4 +539,4 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
         keep_samples=keep, limits={c: tuple(channel_limits(c, study)) for c in names},
         statistics_key=_statistics_key(method, settings), grid=time_grid(study),
         units={c: (catalogue[c].unit, catalogue[c].description) for c in names},
-        vehicle_fmu=vehicle, in_memory=in_memory)
+        vehicle_fmu=vehicle, bridge_fmu=bridge_kind, in_memory=in_memory)

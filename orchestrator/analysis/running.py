@@ -197,6 +197,8 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
     attrs = dict(plan.meta)
     if plan.vehicle_fmu is not None:
         attrs["vehicle_fmu"] = plan.vehicle_fmu
+    if plan.bridge_fmu is not None:
+        attrs["bridge_fmu"] = plan.bridge_fmu
     if path.exists() and not overwrite:
         check_resumable(path, study.stored_toml_text, plan.meta, plan.points)
     own_pool = pool is None and scheduler is None and workers > 1
