@@ -298,6 +298,111 @@ def test_native_equals_pythonfmu_with_variable_step_size(fmus, outputs, tmp_path
     assert_same(results[1], results[0], outputs)
 
 
+#: A static compression of each wheel [m], about the tractor's on Zhai's G for R = 0.46 m.
+DELTA0 = 9.4e-5
+
+
+#: Under Hertz contact the car body's and bogies' displacements (small channels: the body yaw
+#: peaks at 6e-6 rad) carry the round-off of the 23-DOF step's inverse, amplified over thousands
+#: of sub-steps: two valid inverses in the NumPy kernel itself (``np.linalg.inv`` against
+#: Gauss-Jordan elimination, or against LAPACK's LU solve with one step of refinement) move them
+#: by up to 4.5e-10 of peak on the run below (measured). Forces, accelerations and wheel loads
+#: stay within 4e-11 of peak; they keep the 1e-10.
+HERTZ_DISPLACEMENT_RTOL = 1e-9
+
+
+def assert_same_hertz(native, python, names):
+    moving = [j for j, n in enumerate(names) if n.split(".")[0] in ("body", "bogie[1]", "bogie[2]")
+              and not n.split(".")[1].startswith("a")]
+    rest = [j for j in range(len(names)) if j not in moving]
+    assert_same(native[:, rest], python[:, rest], [names[j] for j in rest])
+    assert_same(native[:, moving], python[:, moving], [names[j] for j in moving],
+                rtol=HERTZ_DISPLACEMENT_RTOL)
+
+
+def _hertz_runs(fmus, outputs, tmp_path, motion, params, steps=None):
+    results = []
+    for i, fmu in enumerate(fmus):
+        d = Driver(fmu, tmp_path / f"u{i}")
+        d.start(dict(params, delta0=DELTA0), inputs=np.zeros(36))
+        results.append(d.run(motion, outputs, steps=steps))
+        d.free()
+    return results
+
+
+@pytest.mark.parametrize("params", [{}, "tractor"], ids=["trailer-defaults", "tractor"])
+def test_hertz_native_equals_pythonfmu_under_rail_motion(fmus, outputs, tmp_path, params):
+    """Hertz contact (delta0 > 0): all outputs, 2000 steps of 1 ms (4 sub-steps each) of random
+    rail motion on all 36 inputs, 1e-10 of peak; the motion lifts wheels, so both branches of
+    the force law and the chord iteration at lift-off and re-contact are compared."""
+    values = tractor() if params else {}
+    # twice the random motion lifts a wheel in 75 of the 2000 steps; much more (seed 2, or 2.5
+    # times) makes the wheelsets rattle, a motion so sensitive that the two NumPy inverses above
+    # end O(1) apart: no implementation can be compared there
+    motion = 2.0 * rail_motion(2000, H, seed=7)
+    python, native = _hertz_runs(fmus, outputs, tmp_path, motion, values)
+    assert_same_hertz(native, python, outputs)
+    contact = [outputs.index(f"wheelset[{k}].contact") for k in range(1, 5)]
+    assert python[:, contact].min() == 0.0 and python[:, contact].max() == 1.0  # lifts, lands
+    lifted = (python[:, contact] == 0.0).any(axis=1)
+    assert 20 < lifted.sum() < 200  # lifts and lands again, many times (trailer 75, tractor 49)
+    m = outputs.index("wheelset[1].m")
+    assert np.all(native[:, m] == 0.0)  # the carrier holds no wheelset mass under Hertz
+
+
+def test_hertz_native_equals_pythonfmu_in_contact_with_variable_step_size(fmus, outputs,
+                                                                         tmp_path):
+    """Small rail motion (the wheels stay on the rail) with step sizes 1, 0.5, 2, 0.25 ms: 4,
+    2, 7 and 1 sub-steps per step, the constants rebuilt at each change; 1e-10 of peak. (Much
+    smaller steps amplify the displacements' round-off into the accelerations by a0 = 4/h²:
+    at 0.1 ms the body's roll acceleration differs by 1.5e-10 of peak.)"""
+    steps = [1e-3] * 200 + [5e-4] * 200 + [2e-3] * 100 + [2.5e-4] * 300
+    times = np.cumsum(steps)
+    rng = np.random.default_rng(11)
+    amp, w = rng.normal(scale=2e-5, size=12), 2 * math.pi * rng.uniform(0.5, 30.0, size=12)
+    motion = np.empty((len(steps), 36))
+    for k in range(4):
+        for j in range(3):
+            c = 3 * k + j
+            motion[:, 9 * k + j] = amp[c] * np.sin(w[c] * times)
+            motion[:, 9 * k + 3 + j] = amp[c] * w[c] * np.cos(w[c] * times)
+            motion[:, 9 * k + 6 + j] = -amp[c] * w[c] ** 2 * np.sin(w[c] * times)
+    python, native = _hertz_runs(fmus, outputs, tmp_path, motion, tractor(), steps=steps)
+    assert_same_hertz(native, python, outputs)
+    contact = [outputs.index(f"wheelset[{k}].contact") for k in range(1, 5)]
+    assert python[:, contact].min() == 1.0  # stays on the rail
+    fz = outputs.index("wheelset[1].Fz")
+    assert np.ptp(python[:, fz]) > 1e3  # the car responded
+
+
+def test_hertz_static_wheel_loads_and_state_rollback(fmus, outputs, tmp_path):
+    """Closed form: at rest on a smooth rail each wheel carries P0 = g (m_c/4 + m_t/2 + m_w)/2
+    (paper Eq. 7, halved), the wheelset Fz twice that; a saved state (in memory and serialized)
+    replays the same steps exactly under Hertz contact."""
+    d = Driver(fmus[1], tmp_path / "u")
+    d.start({"delta0": DELTA0}, inputs=np.zeros(36))
+    rows = d.run(np.zeros((50, 36)), outputs)
+    for k in range(1, 5):
+        for side in ("left", "right"):
+            np.testing.assert_allclose(rows[:, outputs.index(f"wheelset[{k}].Fz_{side}")],
+                                       TRAILER_STATIC_LOAD / 2, rtol=1e-12)
+        np.testing.assert_allclose(rows[:, outputs.index(f"wheelset[{k}].Fz")],
+                                   TRAILER_STATIC_LOAD, rtol=1e-12)
+    motion = rail_motion(300, H, seed=9)
+    d.run(motion[:100], outputs, t0=0.05)
+    state = d.fmu.getFMUstate()
+    blob = d.fmu.serializeFMUstate(state)
+    first = d.run(motion[100:], outputs, t0=0.15)
+    d.fmu.setFMUstate(state)
+    again = d.run(motion[100:], outputs, t0=0.15)
+    d.fmu.setFMUstate(d.fmu.deSerializeFMUstate(blob))
+    third = d.run(motion[100:], outputs, t0=0.15)
+    np.testing.assert_array_equal(again, first)
+    np.testing.assert_array_equal(third, first)
+    d.fmu.freeFMUstate(state)
+    d.free()
+
+
 def test_initialization_outputs_equal_pythonfmu(fmus, outputs, tmp_path):
     """Outputs read in initialization mode after setting parameters and a non-zero initial rail
     motion: the car at rest on it (static loads, positions), as the pythonfmu slave."""
@@ -375,7 +480,8 @@ def _unzipped_driver(fmu, unzip):
     ("c2y", -5.0, "c2y must be non-negative"),
     ("speed", -1.0, "speed must be non-negative"),
     ("d", 10.0, "d must be smaller than s"),
-    ("delta0", 9.4e-5, "delta0 must be 0 in the native vehicle"),  # Hertz: the pythonfmu one's
+    ("delta0", -1e-5, "delta0 must be in [0, 0.01) m"),
+    ("delta0", 0.02, "delta0 must be in [0, 0.01) m"),
 ])
 def test_bad_parameter_is_fmi2Error_naming_it(fmus, tmp_path, name, value, expected):
     d, messages = _logged_driver(fmus[1], tmp_path)

@@ -54,7 +54,9 @@ enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED };
 /* Everything fmi2GetFMUstate saves: plain data, no pointers. */
 typedef struct {
     double r[TB_N_REALS];
-    VehicleModel model;
+    VehicleModel model;  /* rigid contact (delta0 = 0) */
+    HertzModel hertz;    /* Hertz contact (delta0 > 0) */
+    int hertz_on;        /* which of the two runs */
     int model_valid;
     int initialized;
     int stale; /* parameters or inputs changed before initialization: outputs to refresh */
@@ -204,36 +206,47 @@ static void gather(const InstanceData *d, const fmi2ValueReference *vr, double *
 
 static void write_outputs(InstanceData *d, double t) {
     const VehicleModel *m = &d->model;
+    const HertzModel *hz = &d->hertz;
+    const double *forces = d->hertz_on ? hz->forces : m->forces;
+    const double *forces_s = d->hertz_on ? hz->forces_s : m->forces_s;
+    const double *disp = d->hertz_on ? hz->x : m->z, *acc = d->hertz_on ? hz->a : m->z + 30;
+    double sides[12];
     int i;
     for (i = 0; i < 4; i++) d->r[OUT_X[i]] = (d->x0 + d->speed * t) - d->offsets[i];
     for (i = 0; i < TB_N_WHEELSET; i++) {
-        d->r[OUT_F[i]] = m->forces[i];
-        d->r[OUT_FS[i]] = m->forces_s[i];
+        d->r[OUT_F[i]] = forces[i];
+        d->r[OUT_FS[i]] = forces_s[i];
     }
     for (i = 0; i < TB_N_FREE; i++) {
-        d->r[OUT_DISP[i]] = m->z[i];
-        d->r[OUT_ACC[i]] = m->z[30 + i];
+        d->r[OUT_DISP[i]] = disp[i];
+        d->r[OUT_ACC[i]] = acc[i];
     }
-    {
-        double sides[12];
+    if (d->hertz_on)
+        hertz_wheel_loads(hz, sides);
+    else
         vehicle_wheel_loads(m, sides);
-        for (i = 0; i < 12; i++) d->r[OUT_SIDES[i]] = sides[i];
-    }
+    for (i = 0; i < 12; i++) d->r[OUT_SIDES[i]] = sides[i];
 }
 
 /* Build the model at rest under the current inputs and write the outputs at t = 0. */
 static fmi2Status start(Instance *inst) {
     InstanceData *d = &inst->d;
     VehicleParams p;
-    double h = d->model_valid ? d->model.h : H_DEFAULT;
+    double h = d->model_valid ? (d->hertz_on ? d->hertz.h : d->model.h) : H_DEFAULT;
     double u[TB_N_WHEELSET], v[TB_N_WHEELSET], a[TB_N_WHEELSET];
+    double delta0 = d->r[VR_delta0];
     char text[400];
-    int i;
+    int i, failed;
     read_params(d, &p);
-    if (vehicle_check_contact(d->r[VR_delta0], text, sizeof(text))) return error(inst, "%s", text);
     if (!(d->r[VR_speed] >= 0.0) || !isfinite(d->r[VR_speed]))
         return error(inst, "speed must be non-negative, got %.17g m/s", d->r[VR_speed]);
-    if (vehicle_init(&d->model, &p, h, text, sizeof(text))) {
+    if (vehicle_check_delta0(delta0, text, sizeof(text))) return error(inst, "%s", text);
+    d->hertz_on = delta0 > 0.0;
+    if (d->hertz_on)
+        failed = hertz_init(&d->hertz, &p, hertz_constant_of(&p, delta0), h, text, sizeof(text));
+    else
+        failed = vehicle_init(&d->model, &p, h, text, sizeof(text));
+    if (failed) {
         d->model_valid = 0;
         return error(inst, "%s", text);
     }
@@ -241,14 +254,17 @@ static fmi2Status start(Instance *inst) {
     d->speed = d->r[VR_speed];
     d->x0 = d->r[VR_x0];
     vehicle_offsets(&p, d->offsets);
-    for (i = 0; i < 4; i++) {
-        d->r[OUT_M[i]] = p.m_w;
-        d->r[OUT_J[i]] = p.J_wx;
+    for (i = 0; i < 4; i++) { /* the mass a carrier holds at the contact: none under Hertz */
+        d->r[OUT_M[i]] = d->hertz_on ? 0.0 : p.m_w;
+        d->r[OUT_J[i]] = d->hertz_on ? 0.0 : p.J_wx;
     }
     gather(d, IN_U, u, TB_N_WHEELSET);
     gather(d, IN_V, v, TB_N_WHEELSET);
     gather(d, IN_A, a, TB_N_WHEELSET);
-    vehicle_reset(&d->model, u, v, a);
+    if (d->hertz_on)
+        hertz_reset(&d->hertz, u, v, a);
+    else
+        vehicle_reset(&d->model, u, v, a);
     write_outputs(d, 0.0);
     return fmi2OK;
 }
@@ -808,6 +824,44 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return error(inst, "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder is 0");
 }
 
+/* A communication step h under Hertz contact: split into the fewest equal sub-steps no longer
+   than hertz_max_step, the rail motion linear between the step's start and end. */
+static fmi2Status hertz_do_step(Instance *inst, double h) {
+    InstanceData *d = &inst->d;
+    HertzModel *m = &d->hertz;
+    double start[3 * TB_N_WHEELSET], end[3 * TB_N_WHEELSET], mid[3 * TB_N_WHEELSET];
+    double n_real = ceil(h / hertz_max_step(m) - 1e-9), hs;
+    int n_sub, i, j;
+    char text[400];
+    if (n_real > 1e6)
+        return error(inst, "communicationStepSize %g s needs more than 10^6 Hertz sub-steps", h);
+    n_sub = n_real > 1.0 ? (int)n_real : 1;
+    hs = h / n_sub;
+    if (fabs(hs - m->h) > H_REL_TOL * m->h) {
+        if (hertz_set_step_size(m, hs, text, sizeof(text))) return error(inst, "%s", text);
+        log_message(inst, fmi2OK, "logAll", "Newmark constants rebuilt for h = %g s "
+                    "(%d sub-steps)", hs, n_sub);
+    }
+    gather(d, IN_U, end, TB_N_WHEELSET);
+    gather(d, IN_V, end + TB_N_WHEELSET, TB_N_WHEELSET);
+    gather(d, IN_A, end + 2 * TB_N_WHEELSET, TB_N_WHEELSET);
+    if (n_sub == 1) {
+        if (hertz_step(m, end, end + 12, end + 24, text, sizeof(text)))
+            return error(inst, "%s", text);
+        return fmi2OK;
+    }
+    memcpy(start, m->u, sizeof(m->u));
+    memcpy(start + 12, m->ud, sizeof(m->ud));
+    memcpy(start + 24, m->udd, sizeof(m->udd));
+    for (i = 1; i <= n_sub; i++) {
+        double w = (double)i / n_sub;
+        for (j = 0; j < 3 * TB_N_WHEELSET; j++) mid[j] = (1.0 - w) * start[j] + w * end[j];
+        if (hertz_step(m, mid, mid + 12, mid + 24, text, sizeof(text)))
+            return error(inst, "%s", text);
+    }
+    return fmi2OK;
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     InstanceData *d;
@@ -827,16 +881,21 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return error(inst, "currentCommunicationPoint %.17g s is not the FMU's time %.17g s "
                      "(FMI 2.0 4.2.2: it must equal the end of the previous step)",
                      currentCommunicationPoint, d->time);
-    if (fabs(h - d->model.h) > H_REL_TOL * d->model.h) {
-        char text[400];
-        if (vehicle_set_step_size(&d->model, h, text, sizeof(text)))
-            return error(inst, "%s", text);
-        log_message(inst, fmi2OK, "logAll", "Newmark constants rebuilt for h = %g s", h);
+    if (d->hertz_on) {
+        fmi2Status status = hertz_do_step(inst, h);
+        if (status != fmi2OK) return status;
+    } else {
+        if (fabs(h - d->model.h) > H_REL_TOL * d->model.h) {
+            char text[400];
+            if (vehicle_set_step_size(&d->model, h, text, sizeof(text)))
+                return error(inst, "%s", text);
+            log_message(inst, fmi2OK, "logAll", "Newmark constants rebuilt for h = %g s", h);
+        }
+        gather(d, IN_U, u, TB_N_WHEELSET);
+        gather(d, IN_V, v, TB_N_WHEELSET);
+        gather(d, IN_A, a, TB_N_WHEELSET);
+        vehicle_step(&d->model, u, v, a);
     }
-    gather(d, IN_U, u, TB_N_WHEELSET);
-    gather(d, IN_V, v, TB_N_WHEELSET);
-    gather(d, IN_A, a, TB_N_WHEELSET);
-    vehicle_step(&d->model, u, v, a);
     write_outputs(d, currentCommunicationPoint + h);
     d->time = currentCommunicationPoint + h;
     return fmi2OK;

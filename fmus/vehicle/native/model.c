@@ -419,3 +419,357 @@ int vehicle_check_contact(double delta0, char *message, size_t size) {
              "contact is the pythonfmu Vehicle.fmu's), got %.17g m", delta0);
     return 1;
 }
+
+/* ---- Hertz wheel-rail contact (see model.h and fmus/vehicle/hertz.py) ----------------------- */
+
+#define NH TB_N_HERTZ
+#define NW TB_N_WHEELS
+#define HERTZ_EXPONENT 1.5
+
+int vehicle_check_delta0(double delta0, char *message, size_t size) {
+    if (isfinite(delta0) && delta0 >= 0.0 && delta0 < 0.01) return 0;
+    snprintf(message, size, "delta0 must be in [0, 0.01) m (0: rigid contact), got %.17g m",
+             delta0);
+    return 1;
+}
+
+static double static_wheel_load(const VehicleParams *p) {
+    return 0.5 * p->g * (p->m_c / 4.0 + p->m_t / 2.0 + p->m_w);
+}
+
+double hertz_constant_of(const VehicleParams *p, double delta0) {
+    return delta0 / pow(static_wheel_load(p), 2.0 / 3.0);
+}
+
+/* Inverse of the NH x NH matrix a (destroyed) by Gauss-Jordan elimination with partial
+   pivoting, as invert15. Returns 1 if the matrix is singular. */
+static int invert_hertz(double a[NH][NH], double inv[NH][NH]) {
+    int i, j, col, piv;
+    for (i = 0; i < NH; i++)
+        for (j = 0; j < NH; j++) inv[i][j] = i == j ? 1.0 : 0.0;
+    for (col = 0; col < NH; col++) {
+        double best = fabs(a[col][col]), f;
+        piv = col;
+        for (i = col + 1; i < NH; i++)
+            if (fabs(a[i][col]) > best) {
+                best = fabs(a[i][col]);
+                piv = i;
+            }
+        if (!(best > 0.0) || !isfinite(best)) return 1;
+        if (piv != col) {
+            for (j = 0; j < NH; j++) {
+                double t = a[col][j];
+                a[col][j] = a[piv][j];
+                a[piv][j] = t;
+                t = inv[col][j];
+                inv[col][j] = inv[piv][j];
+                inv[piv][j] = t;
+            }
+        }
+        f = 1.0 / a[col][col];
+        for (j = 0; j < NH; j++) {
+            a[col][j] *= f;
+            inv[col][j] *= f;
+        }
+        for (i = 0; i < NH; i++) {
+            double r;
+            if (i == col) continue;
+            r = a[i][col];
+            if (r == 0.0) continue;
+            for (j = 0; j < NH; j++) {
+                a[i][j] -= r * a[col][j];
+                inv[i][j] -= r * inv[col][j];
+            }
+        }
+    }
+    return 0;
+}
+
+int hertz_set_step_size(HertzModel *m, double h, char *message, size_t size) {
+    const double a0 = 1.0 / (BETA * h * h), a1 = GAMMA / (BETA * h);
+    double k_eff[NH][NH];
+    int i, j, l;
+    if (!(isfinite(h) && h > 0.0)) {
+        snprintf(message, size, "communicationStepSize must be positive and finite, got %g s", h);
+        return 1;
+    }
+    for (i = 0; i < NH; i++)
+        for (j = 0; j < NH; j++)
+            k_eff[i][j] = m->K[i][j] + a0 * (i == j ? m->mass[i] : 0.0) + a1 * m->C[i][j];
+    if (invert_hertz(k_eff, m->A_inv)) {
+        snprintf(message, size, "the effective stiffness K + a0 M + a1 C of the Hertz car is "
+                 "singular for a step of %g s", h);
+        return 1;
+    }
+    for (i = 0; i < NH; i++) /* AL = A_inv L, L = e_x^T */
+        for (j = 0; j < NW; j++) {
+            double s = 0.0;
+            for (l = 0; l < NH; l++) s += m->A_inv[i][l] * m->e_x[j][l];
+            m->AL[i][j] = s;
+        }
+    m->h = h;
+    return 0;
+}
+
+/* Index in q = (x, u_w) (27) of entry i of (X, u) (35) under Hertz contact, or -1 when the entry
+   moves no spring-damper (the rail's roll and vertical motion: the wheelset's are free). */
+static int hertz_to_q(int i) {
+    if (i < TB_N_FREE) return i;
+    if (i < NH) { /* (theta_w, z_w) of wheelset w */
+        int w = (i - TB_N_FREE) / 2, dof = (i - TB_N_FREE) % 2;
+        return TB_N_FREE + 3 * w + 1 + dof;
+    }
+    i -= NH; /* rail (y, theta, z) of wheelset w: the wheelset follows y */
+    return i % 3 == 0 ? TB_N_FREE + i : -1;
+}
+
+int hertz_init(HertzModel *m, const VehicleParams *p, double G, double h, char *message,
+               size_t size) {
+    enum { NT = NH + TB_N_WHEELSET };
+    double K27[N_Q][N_Q], C27[N_Q][N_Q], K[NT][NT], C[NT][NT], e[NW][NT];
+    const double sign[3] = {1.0, 1.0, -1.0};
+    int i, j, l, w;
+    if (vehicle_check_params(p, message, size)) return 1;
+    if (!(isfinite(G) && G > 0.0)) {
+        snprintf(message, size, "G must be positive, got %g m/N^(2/3)", G);
+        return 1;
+    }
+    memset(m, 0, sizeof(*m));
+    m->p = *p;
+    assemble(p, K27, C27);
+    memset(e, 0, sizeof(e));
+    for (w = 0; w < 4; w++) {
+        for (l = 0; l < 2; l++) { /* left at +b, right at -b */
+            double side = l == 0 ? 1.0 : -1.0;
+            int jw = 2 * w + l;
+            e[jw][TB_N_FREE + 2 * w] = side * p->b;
+            e[jw][TB_N_FREE + 2 * w + 1] = 1.0;
+            e[jw][NH + 3 * w + 1] = -side * p->b;
+            e[jw][NH + 3 * w + 2] = -1.0;
+        }
+    }
+    m->G = G;
+    m->P0 = static_wheel_load(p);
+    m->delta0 = G * pow(m->P0, 1.0 / HERTZ_EXPONENT);
+    m->k_H = HERTZ_EXPONENT * pow(m->P0, 1.0 / 3.0) / G;
+    for (i = 0; i < NT; i++)
+        for (j = 0; j < NT; j++) {
+            int qi = hertz_to_q(i), qj = hertz_to_q(j);
+            double contact = 0.0;
+            for (l = 0; l < NW; l++) contact += e[l][i] * e[l][j];
+            K[i][j] = (qi >= 0 && qj >= 0 ? K27[qi][qj] : 0.0) + m->k_H * contact;
+            C[i][j] = qi >= 0 && qj >= 0 ? C27[qi][qj] : 0.0;
+        }
+    for (i = 0; i < NT; i++) /* exact symmetry, as the NumPy kernel */
+        for (j = 0; j < i; j++) {
+            double k = 0.5 * (K[i][j] + K[j][i]), c = 0.5 * (C[i][j] + C[j][i]);
+            K[i][j] = K[j][i] = k;
+            C[i][j] = C[j][i] = c;
+        }
+    {
+        const double body[5] = {p->m_c, p->J_cx, p->J_cz, p->m_c, p->J_cy};
+        const double bogie[5] = {p->m_t, p->J_tx, p->J_tz, p->m_t, p->J_ty};
+        for (i = 0; i < 5; i++) {
+            m->mass[i] = body[i];
+            m->mass[5 + i] = bogie[i];
+            m->mass[10 + i] = bogie[i];
+        }
+        for (w = 0; w < 4; w++) {
+            m->mass[TB_N_FREE + 2 * w] = p->J_wx;
+            m->mass[TB_N_FREE + 2 * w + 1] = p->m_w;
+        }
+    }
+    for (i = 0; i < NH; i++) {
+        for (j = 0; j < NH; j++) {
+            m->K[i][j] = K[i][j];
+            m->C[i][j] = C[i][j];
+        }
+        for (j = 0; j < TB_N_WHEELSET; j++) {
+            m->K_vw[i][j] = K[i][NH + j];
+            m->C_vw[i][j] = C[i][NH + j];
+        }
+    }
+    for (i = 0; i < TB_N_WHEELSET; i++) {
+        double si = sign[i % 3];
+        for (j = 0; j < NH; j++) {
+            m->K_fv[i][j] = -si * K[NH + i][j];
+            m->C_fv[i][j] = -si * C[NH + i][j];
+        }
+        for (j = 0; j < TB_N_WHEELSET; j++) {
+            m->K_fw[i][j] = -si * K[NH + i][NH + j];
+            m->C_fw[i][j] = -si * C[NH + i][NH + j];
+        }
+        for (j = 0; j < NW; j++) m->F_N[i][j] = si * e[j][NH + i];
+        m->f_static[i] = i % 3 == 2 ? 2.0 * m->P0 : 0.0;
+        m->m_fw[i] = i % 3 == 0 ? -p->m_w : 0.0;
+    }
+    for (j = 0; j < NW; j++) {
+        for (i = 0; i < NH; i++) m->e_x[j][i] = e[j][i];
+        for (i = 0; i < TB_N_WHEELSET; i++) m->e_u[j][i] = e[j][NH + i];
+    }
+    if (hertz_set_step_size(m, h, message, size)) return 1;
+    hertz_reset(m, NULL, NULL, NULL);
+    return 0;
+}
+
+double hertz_max_step(const HertzModel *m) {
+    const double pi = 3.14159265358979323846;
+    double frequency = sqrt(2.0 * m->k_H / m->p.m_w) / (2.0 * pi);
+    return 1.0 / (TB_HERTZ_STEPS_PER_PERIOD * frequency);
+}
+
+/* Compression delta = delta0 - e_x X - e_u u of each wheel. */
+static void hertz_compression(const HertzModel *m, const double *x, const double *u,
+                              double delta[NW]) {
+    int j, i;
+    for (j = 0; j < NW; j++) {
+        double s = 0.0, t = 0.0;
+        for (i = 0; i < NH; i++) s += m->e_x[j][i] * x[i];
+        for (i = 0; i < TB_N_WHEELSET; i++) t += m->e_u[j][i] * u[i];
+        delta[j] = m->delta0 - s - t;
+    }
+}
+
+static double hertz_force(double delta, double G) {
+    return pow(fmax(delta, 0.0) / G, HERTZ_EXPONENT);
+}
+
+static double hertz_remainder(const HertzModel *m, double delta) {
+    return hertz_force(delta, m->G) - m->P0 - m->k_H * (delta - m->delta0);
+}
+
+/* -K_vw u - C_vw u' + L N */
+static void hertz_load(const HertzModel *m, const double *N, double f[NH]) {
+    int i, j;
+    for (i = 0; i < NH; i++) {
+        double s = 0.0, t = 0.0, r = 0.0;
+        for (j = 0; j < TB_N_WHEELSET; j++) {
+            s += m->K_vw[i][j] * m->u[j];
+            t += m->C_vw[i][j] * m->ud[j];
+        }
+        for (j = 0; j < NW; j++) r += m->e_x[j][i] * N[j];
+        f[i] = -s - t + r;
+    }
+}
+
+static void hertz_update_forces(HertzModel *m) {
+    double delta[NW];
+    int i, j;
+    for (i = 0; i < TB_N_WHEELSET; i++) {
+        double s = m->f_static[i];
+        for (j = 0; j < NH; j++) s += m->K_fv[i][j] * m->x[j] + m->C_fv[i][j] * m->v[j];
+        for (j = 0; j < TB_N_WHEELSET; j++) s += m->K_fw[i][j] * m->u[j] + m->C_fw[i][j] * m->ud[j];
+        for (j = 0; j < NW; j++) s += m->F_N[i][j] * m->N[j];
+        m->forces_s[i] = s;
+        m->forces[i] = s + m->m_fw[i] * m->udd[i];
+    }
+    for (i = 0; i < TB_N_WHEELSET; i++) m->forces_s[i] = m->forces[i];
+    hertz_compression(m, m->x, m->u, delta);
+    for (j = 0; j < NW; j++) m->wheels[j] = hertz_force(delta[j], m->G);
+}
+
+void hertz_reset(HertzModel *m, const double *u, const double *v, const double *a) {
+    double delta[NW], f[NH];
+    int i, j, w;
+    memset(m->x, 0, sizeof(m->x));
+    memset(m->v, 0, sizeof(m->v));
+    memset(m->a, 0, sizeof(m->a));
+    for (i = 0; i < TB_N_WHEELSET; i++) {
+        m->u[i] = u ? u[i] : 0.0;
+        m->ud[i] = v ? v[i] : 0.0;
+        m->udd[i] = a ? a[i] : 0.0;
+    }
+    for (w = 0; w < 4; w++) { /* the wheelsets on the rail */
+        for (j = 0; j < 2; j++) {
+            m->x[TB_N_FREE + 2 * w + j] = m->u[3 * w + 1 + j];
+            m->v[TB_N_FREE + 2 * w + j] = m->ud[3 * w + 1 + j];
+        }
+    }
+    hertz_compression(m, m->x, m->u, delta);
+    for (j = 0; j < NW; j++) m->N[j] = hertz_remainder(m, delta[j]);
+    hertz_load(m, m->N, f);
+    for (i = 0; i < NH; i++) { /* M a = f - C v - K x; M diagonal */
+        double s = f[i];
+        for (j = 0; j < NH; j++) s -= m->C[i][j] * m->v[j] + m->K[i][j] * m->x[j];
+        m->a[i] = s / m->mass[i];
+    }
+    m->iterations = 0;
+    hertz_update_forces(m);
+}
+
+int hertz_step(HertzModel *m, const double *u, const double *v, const double *a, char *message,
+               size_t size) {
+    const double h = m->h;
+    const double a0 = 1.0 / (BETA * h * h), a1 = GAMMA / (BETA * h), a2 = 1.0 / (BETA * h);
+    const double a3 = 1.0 / (2.0 * BETA) - 1.0, a4 = GAMMA / BETA - 1.0;
+    const double a5 = 0.5 * h * (GAMMA / BETA - 2.0);
+    const double tol = TB_HERTZ_CHORD_TOLERANCE * m->P0;
+    double u_old[TB_N_WHEELSET], ud_old[TB_N_WHEELSET], udd_old[TB_N_WHEELSET];
+    double rhs[NH], hm[NH], hc[NH], x_new[NH], N[NW], delta[NW], dN[NW];
+    int i, j, it;
+    memcpy(u_old, m->u, sizeof(u_old));
+    memcpy(ud_old, m->ud, sizeof(ud_old));
+    memcpy(udd_old, m->udd, sizeof(udd_old));
+    memcpy(m->u, u, sizeof(m->u));
+    memcpy(m->ud, v, sizeof(m->ud));
+    memcpy(m->udd, a, sizeof(m->udd));
+    memcpy(N, m->N, sizeof(N));
+    hertz_load(m, N, rhs);
+    for (i = 0; i < NH; i++) {
+        hm[i] = a0 * m->x[i] + a2 * m->v[i] + a3 * m->a[i];
+        hc[i] = a1 * m->x[i] + a4 * m->v[i] + a5 * m->a[i];
+    }
+    for (i = 0; i < NH; i++) { /* + M (a0 x + a2 v + a3 a) + C (a1 x + a4 v + a5 a) */
+        double s = m->mass[i] * hm[i];
+        for (j = 0; j < NH; j++) s += m->C[i][j] * hc[j];
+        rhs[i] += s;
+    }
+    for (i = 0; i < NH; i++) {
+        double s = 0.0;
+        for (j = 0; j < NH; j++) s += m->A_inv[i][j] * rhs[j];
+        x_new[i] = s;
+    }
+    for (it = 1; it <= TB_HERTZ_CHORD_MAX_ITERATIONS; it++) {
+        double largest = 0.0;
+        hertz_compression(m, x_new, m->u, delta);
+        for (j = 0; j < NW; j++) {
+            dN[j] = hertz_remainder(m, delta[j]) - N[j];
+            N[j] += dN[j];
+            if (!(fabs(dN[j]) <= largest)) largest = fabs(dN[j]); /* a NaN stays NaN */
+        }
+        for (i = 0; i < NH; i++) {
+            double s = 0.0;
+            for (j = 0; j < NW; j++) s += m->AL[i][j] * dN[j];
+            x_new[i] += s;
+        }
+        if (largest <= tol) break; /* false for NaN: no convergence */
+    }
+    if (it > TB_HERTZ_CHORD_MAX_ITERATIONS) {
+        memcpy(m->u, u_old, sizeof(u_old));
+        memcpy(m->ud, ud_old, sizeof(ud_old));
+        memcpy(m->udd, udd_old, sizeof(udd_old));
+        snprintf(message, size, "the contact iteration did not converge in %d iterations",
+                 TB_HERTZ_CHORD_MAX_ITERATIONS);
+        return 1;
+    }
+    memcpy(m->N, N, sizeof(N));
+    m->iterations = it;
+    for (i = 0; i < NH; i++) { /* Newmark update */
+        double a_new = a0 * (x_new[i] - m->x[i]) - a2 * m->v[i] - a3 * m->a[i];
+        m->v[i] += h * ((1.0 - GAMMA) * m->a[i] + GAMMA * a_new);
+        m->x[i] = x_new[i];
+        m->a[i] = a_new;
+    }
+    hertz_update_forces(m);
+    return 0;
+}
+
+void hertz_wheel_loads(const HertzModel *m, double out[12]) {
+    int k;
+    for (k = 0; k < 4; k++) {
+        double left = m->wheels[2 * k], right = m->wheels[2 * k + 1];
+        out[3 * k] = left;
+        out[3 * k + 1] = right;
+        out[3 * k + 2] = left > 0.0 && right > 0.0;
+    }
+}
