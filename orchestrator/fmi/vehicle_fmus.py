@@ -159,12 +159,6 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
     # the native vehicle is FMI 2.0 only: with engine.fmi = 3 the cars run the pythonfmu3 vehicle
     # (the study refuses vehicle_fmu = "native" with fmi = 3)
     have_native = study.engine.fmi == 2 and native.is_file()
-    if study.contact.hertz:  # the C vehicle has rigid contact only
-        if choice == "native":
-            raise StudyError("engine.vehicle_fmu",
-                             "is 'native', but the native C vehicle has rigid contact only and "
-                             "[contact] model is 'hertz': choose 'python' or 'auto'")
-        have_native = False
     if choice == "native" and not have_native:
         raise StudyError("engine.vehicle_fmu",
                          f"is 'native' but {native} does not exist (build it with trainbridge "

@@ -338,3 +338,30 @@ def test_cache_without_the_bridge_tools_falls_back_with_the_reason_logged(tmp_pa
     assert "bridge FMU: python" in caplog.text
     with pytest.raises(StudyError, match="engine.bridge_fmu"):
         bridge_choice(load_study(overrides={"engine.bridge_fmu": "native"}), bridge)
+
+
+def test_hertz_lift_off_crossing_native_equals_python(native_dir, tmp_path):
+    """Hertz contact over a rail defect that lifts the wheels (the lift-off case of
+    ``test_hertz.py``: one tractor over one span, 4 cycles of 0.3 mm at 1 m wavelength, 240
+    km/h): native cars against pythonfmu cars, all 47 channels, 1e-9 of peak (measured 7.6e-10,
+    on a wheelset's Mx: the impacts after each lift amplify the round-off of the two kernels);
+    a wheelset must lift (398 of the 3961 steps) and land again."""
+    from .test_hertz import ONE_SPAN, _defect_file
+
+    profile = _defect_file(tmp_path / "defect.csv")
+    base = {**ONE_SPAN, "track.profile": str(profile), "output.channels": ALL_CHANNELS}
+    python = _run({**base, "engine.vehicle_fmu": "python"}, native_dir)
+    native = _run({**base, "engine.vehicle_fmu": "native"}, native_dir)
+    assert (python.meta["vehicle_fmu"], native.meta["vehicle_fmu"]) == ("python", "native")
+    loads = np.array([python.channels[f"car1.wheelset{k}.Fz"] for k in range(1, 5)])
+    lifted = (loads <= 1e-6).any(axis=0)  # a wheelset off the rail (both wheels)
+    assert lifted.any() and not lifted[-1]  # lifted, landed
+    assert _worst(native, python) < 1e-9
+
+
+def test_hertz_default_contact_takes_the_native_vehicle_under_auto(native_dir):
+    """``vehicle_fmu = "auto"`` under Hertz contact: the native cars, as under rigid contact."""
+    from .test_hertz import ONE_SPAN
+
+    result = _run({**ONE_SPAN, "run.run_in": 0.5, "track.transition_length": 0.0}, native_dir)
+    assert result.meta["vehicle_fmu"] == "native"
