@@ -33,6 +33,13 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     as ``cosim_native_us_per_step`` (alternating, the better of two each), with its split and
     ``cosim_all_native_ratio`` = all-native ÷ native-vehicles. Target ratio ≤ 0.4.
 
+``cosim_hertz_native_us_per_step``
+    The native cars on Hertz contacts (``[contact] model = "hertz"``, whose step rule makes the
+    macro step 0.25 ms: one Hertz step per FMU step; ``cosim_*_step_s``), the pythonfmu bridge, measured in the same
+    run as ``cosim_native_us_per_step`` (alternating, the better of two), with
+    ``cosim_hertz_native_ratio`` = Hertz ÷ rigid per macro step. Target ratio ≤ 1.3 (a
+    simulated second takes 4 times as many steps).
+
 ``gpdee_fraction``
     GPDEE time of one channel (``bridge.span1.mid.az``, default study, 300 GP points, 201 nodes)
     ÷ the time of the 300 deterministic runs it follows. Target < 0.10. The runs' time is the
@@ -71,7 +78,7 @@ import numpy as np
 logger = logging.getLogger("benchmarks")
 
 
-def _cosim_system(fmu_dir, vehicle_fmu="python", bridge_fmu="python"):
+def _cosim_system(fmu_dir, vehicle_fmu="python", bridge_fmu="python", contact="rigid"):
     from orchestrator.coupling.algorithms import make_algorithm
     from orchestrator.engines.cosim import CosimEngine
     from orchestrator.coupling.interface import WheelRailInterface
@@ -79,7 +86,7 @@ def _cosim_system(fmu_dir, vehicle_fmu="python", bridge_fmu="python"):
     from orchestrator.config.study import load_study
 
     study = load_study(overrides={"track.irregularity": "none", "engine.vehicle_fmu": vehicle_fmu,
-                                  "engine.bridge_fmu": bridge_fmu})
+                                  "engine.bridge_fmu": bridge_fmu, "contact.model": contact})
     engine = CosimEngine(study, fmu_dir=fmu_dir)
     system = engine.system
 
@@ -109,9 +116,10 @@ def _timed(obj, name: str, bucket: str, totals: dict) -> None:
 
 
 def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "python",
-                      key: str = "cosim", bridge_fmu: str = "python") -> dict:
+                      key: str = "cosim", bridge_fmu: str = "python",
+                      contact: str = "rigid") -> dict:
     """µs per co-simulation macro step (default case) and the split of that time."""
-    engine, system, fresh_algorithm = _cosim_system(fmu_dir, vehicle_fmu, bridge_fmu)
+    engine, system, fresh_algorithm = _cosim_system(fmu_dir, vehicle_fmu, bridge_fmu, contact)
     try:
         n_steps = min(n_steps, engine.grid.n_steps)
         alg = fresh_algorithm()
@@ -141,6 +149,7 @@ def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "pyt
         split = {k: v / n_steps * 1e6 for k, v in sorted(totals.items())}
         split["master (everything else)"] = instrumented / n_steps * 1e6 - sum(split.values())
         return {f"{key}_us_per_step": us, f"{key}_steps_timed": n_steps,
+                f"{key}_step_s": engine.grid.h,
                 f"{key}_split_us_per_step": split,
                 f"{key}_fmi_calls_per_step": 3 * len(system.vehicles) + 5}
     finally:
@@ -149,18 +158,23 @@ def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "pyt
 
 def cosim_native_us_per_step(fmu_dir=None, n_steps: int = 2000) -> dict:
     """:func:`cosim_us_per_step` with the 8 cars on the native (C) ``VehicleNative.fmu``, and
-    (``cosim_all_native_*``, in the same run, alternating) with the bridge on
-    ``BridgeNative.fmu`` as well."""
+    (in the same run, alternating) with the bridge on ``BridgeNative.fmu`` as well
+    (``cosim_all_native_*``) and with the native cars on Hertz contacts
+    (``cosim_hertz_native_*``, the pythonfmu bridge as ``cosim_native``)."""
     out = {}
-    for _ in range(2):  # alternate, keep the better of two: both see the same machine load
-        for bridge, key in (("python", "cosim_native"), ("native", "cosim_all_native")):
+    runs = (("python", "rigid", "cosim_native"), ("native", "rigid", "cosim_all_native"),
+            ("python", "hertz", "cosim_hertz_native"))
+    for _ in range(2):  # alternate, keep the better of two: all see the same machine load
+        for bridge, contact, key in runs:
             r = cosim_us_per_step(fmu_dir, n_steps, vehicle_fmu="native", key=key,
-                                  bridge_fmu=bridge)
+                                  bridge_fmu=bridge, contact=contact)
             if f"{key}_us_per_step" not in out or \
                     r[f"{key}_us_per_step"] < out[f"{key}_us_per_step"]:
                 out.update(r)
     out["cosim_all_native_ratio"] = (out["cosim_all_native_us_per_step"]
                                      / out["cosim_native_us_per_step"])
+    out["cosim_hertz_native_ratio"] = (out["cosim_hertz_native_us_per_step"]
+                                       / out["cosim_native_us_per_step"])
     return out
 
 
