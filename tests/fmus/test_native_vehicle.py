@@ -807,7 +807,8 @@ def _libasan():
 
 def test_fmu_tier_under_address_and_undefined_sanitizers(fmus, tmp_path):
     """This module's FMPy tests again, on a build with -fsanitize=address,undefined (any
-    out-of-bounds access, use after free or undefined behaviour aborts the run)."""
+    out-of-bounds access, use after free or undefined behaviour aborts the run), the rigid and
+    the Hertz contact model's."""
     if os.environ.get(SANITIZED_ENV):
         pytest.skip("already running on the sanitizer build")
     libasan = _libasan()
@@ -822,7 +823,7 @@ def test_fmu_tier_under_address_and_undefined_sanitizers(fmus, tmp_path):
     env = dict(os.environ, LD_PRELOAD=libasan, ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
                UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1", **{SANITIZED_ENV: str(fmu)})
     skip = ["sanitizers", "ecos", "needs_no_python", "carries_sources", "million_steps"]
-    out = subprocess.run([sys.executable, "-m", "pytest", __file__, "-q", "-p",
+    out = subprocess.run([sys.executable, "-m", "pytest", __file__, "-v", "-p",
                           "no:cacheprovider", "-k", " and ".join(f"not {k}" for k in skip)],
                          cwd=Path(__file__).resolve().parents[2], env=env, capture_output=True,
                          text=True, timeout=600)
@@ -830,3 +831,7 @@ def test_fmu_tier_under_address_and_undefined_sanitizers(fmus, tmp_path):
     assert out.returncode == 0, report[-4000:]
     assert "AddressSanitizer" not in report and "runtime error" not in report, report[-4000:]
     assert " passed" in out.stdout
+    for name in ("test_hertz_native_equals_pythonfmu_under_rail_motion[trailer-defaults]",
+                 "test_hertz_native_equals_pythonfmu_in_contact_with_variable_step_size",
+                 "test_hertz_static_wheel_loads_and_state_rollback"):  # the Hertz path too
+        assert f"{name} PASSED" in out.stdout, name
