@@ -735,14 +735,17 @@ int hertz_step(HertzModel *m, const double *u, const double *v, const double *a,
         for (j = 0; j < NW; j++) {
             dN[j] = hertz_remainder(m, delta[j]) - N[j];
             N[j] += dN[j];
-            if (!(fabs(dN[j]) <= largest)) largest = fabs(dN[j]); /* a NaN stays NaN */
+            if (isnan(dN[j]))
+                largest = INFINITY; /* never converged */
+            else if (fabs(dN[j]) > largest)
+                largest = fabs(dN[j]);
         }
         for (i = 0; i < NH; i++) {
             double s = 0.0;
             for (j = 0; j < NW; j++) s += m->AL[i][j] * dN[j];
             x_new[i] += s;
         }
-        if (largest <= tol) break; /* false for NaN: no convergence */
+        if (largest <= tol) break;
     }
     if (it > TB_HERTZ_CHORD_MAX_ITERATIONS) {
         memcpy(m->u, u_old, sizeof(u_old));
