@@ -431,6 +431,12 @@ class CosimEngine(Engine):
                              "'monolithic', or use [contact] model = 'hertz' (which has them)")
         self.study = study
         self.coupling = coupling or study.coupling.name
+        if study.contact.hertz and self.coupling != "iterative":
+            # docs/validation.md: through repeated impacts a fixed-step coupling misses the
+            # monolithic wheel loads by up to 32 % of their peak; the iterative one by 2e-8
+            logger.warning("Hertz contact with the %r coupling: where wheels lift and land, "
+                           "the wheel loads can be far from the monolithic engine's; use "
+                           "[coupling] name = 'iterative' for lift-off studies", self.coupling)
         self.layout = train_layout(study.train.cars)
         self.grid = time_grid(study, self.layout)
         self.vehicle_fmu, self.bridge_fmu = locate_fmus(

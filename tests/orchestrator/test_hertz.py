@@ -56,7 +56,7 @@ def test_bad_contact_settings_are_named(key, value):
         load_study(overrides={f"contact.{key}": value})
 
 
-def test_bridge_carries_no_wheelset_mass_and_the_whole_weight_under_hertz(fmu_dir):
+def test_bridge_carries_no_wheelset_mass_and_the_whole_weight_under_hertz(fmu_dir, caplog):
     """Static load on the bridge = the car's weight g (m_c + 2 m_t + 4 m_w), counted once; the
     wheelset mass rides on the deck under rigid contact only (both engines)."""
     from orchestrator.coupling.interface import carried_wheelset_inertia
@@ -79,7 +79,11 @@ def test_bridge_carries_no_wheelset_mass_and_the_whole_weight_under_hertz(fmu_di
     np.testing.assert_array_equal(mono.W_diag[0].reshape(4, 3), [[2400.0, 0.0, 0.0]] * 4)
     assert MonolithicEngine(rigid).W_diag[0].reshape(4, 3)[:, 2].tolist() == [2400.0] * 4
     # co-simulation: the vehicle FMU reports m = J = 0 and its Fz at rest sums to the weight
-    engine = CosimEngine(hertz, fmu_dir=fmu_dir, coupling="gauss-seidel")
+    with caplog.at_level("WARNING", logger="orchestrator.engines.cosim"):
+        engine = CosimEngine(hertz, fmu_dir=fmu_dir, coupling="gauss-seidel")
+    # a fixed-step coupling under Hertz contact is warned about (32 % of the peak wheel load
+    # through impacts, docs/validation.md)
+    assert any("'iterative'" in r.getMessage() for r in caplog.records)
     try:
         system = engine.system
         system.initialize(engine.grid)
