@@ -264,15 +264,19 @@ def build_all(out_dir: str | Path = ".", n_contacts: int = DEFAULT_CONTACTS,
     With ``native``, also compile ``VehicleNative.fmu`` (the C vehicle, ``fmus/native.py``) and
     ``BridgeNative.fmu`` (the C bridge, ``fmus/native_bridge.py``) from the freshly built
     pythonfmu FMUs' interfaces into the same directory. ``fmi = 3`` builds FMI
-    3.0 Co-Simulation FMUs with pythonfmu3 (same variables, units and behaviour); the native
-    vehicle is FMI 2.0 only, so ``native`` with ``fmi = 3`` is refused.
+    3.0 Co-Simulation FMUs with pythonfmu3 (same variables, units and behaviour), and with
+    ``native`` the FMI 3.0 variants of the native FMUs from the same C model code
+    (``fmus/native_fmi3.py``).
     """
     fmi = _check_fmi(fmi)
-    if native and fmi == 3:
-        raise ValueError("the native C vehicle is FMI 2.0 only: build it with fmi = 2")
     vehicle = build_vehicle(out_dir, fmi)
     bridge = build_bridge(out_dir, n_contacts, fmi)
-    if native:
+    if native and fmi == 3:
+        from .native_fmi3 import build_native_bridge3, build_native_vehicle3
+
+        build_native_vehicle3(out_dir, vehicle)
+        build_native_bridge3(out_dir, bridge)
+    elif native:
         from .native import build_native_vehicle
         from .native_bridge import build_native_bridge
 

@@ -100,7 +100,7 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
         Contact slots the bridge needs (the cache builds at least the default 32).
     fmi : {2, 3}
         FMI version. FMI 2 and FMI 3 builds live in separate entries (the FMI 3 entry's name ends
-        in ``-fmi3``; it holds no native vehicle, which is FMI 2.0 only).
+        in ``-fmi3``; its native FMUs are the FMI 3.0 ones, ``fmus/native_fmi3.py``).
 
     Returns
     -------
@@ -112,6 +112,10 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
     from .build import DEFAULT_CONTACTS, build_all
     from .native import build_native_vehicle, compiler_available
     from .native_bridge import bridge_build_tools_missing, build_native_bridge
+    from .native_fmi3 import build_native_bridge3, build_native_vehicle3
+
+    if fmi == 3:
+        build_native_vehicle, build_native_bridge = build_native_vehicle3, build_native_bridge3
 
     n = max(int(n_contacts), DEFAULT_CONTACTS)
     entry = cache_dir() / (f"fmus-{_sources_hash(n)}-nc{n}" + ("-fmi3" if fmi == 3 else ""))
@@ -129,7 +133,7 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
     tmp = Path(tempfile.mkdtemp(prefix="build-", dir=entry.parent))
     try:
         vehicle, bridge = build_all(tmp, n) if fmi == 2 else build_all(tmp, n, fmi=3)
-        missing = compiler_available() if fmi == 2 else "the native vehicle is FMI 2.0 only"
+        missing = compiler_available()
         if missing is None:
             try:
                 build_native_vehicle(tmp, vehicle)
@@ -138,7 +142,7 @@ def cached_fmus(n_contacts: int = 32, fmi: int = 2) -> tuple[Path, Path]:
         if missing:
             logger.warning("the native vehicle FMU is not built (%s): the cars run the "
                            "pythonfmu Vehicle.fmu", missing)
-        missing = bridge_build_tools_missing() if fmi == 2 else "the native bridge is FMI 2.0 only"
+        missing = bridge_build_tools_missing()
         if missing is None:
             try:
                 build_native_bridge(tmp, bridge)

@@ -131,15 +131,12 @@ def build_fmus(*, out: str | Path, n_contacts: int, native: bool = False,
     """Build ``Vehicle.fmu`` and ``Bridge.fmu`` into ``out`` (``fmus.build.build_all``); with
     ``native`` also ``VehicleNative.fmu`` and ``BridgeNative.fmu`` (the C vehicle and bridge;
     need CMake, a C and C++ compiler and the Eigen headers). ``fmi``
-    is the FMI version (2: pythonfmu, 3: pythonfmu3; the native vehicle is FMI 2.0 only)."""
+    is the FMI version (2: pythonfmu, 3: pythonfmu3; the native FMUs are built for either)."""
     from ..config.study import FMI_VERSIONS
 
     if isinstance(fmi, bool) or fmi not in FMI_VERSIONS:
         raise StudyError("fmi", f"must be one of {', '.join(map(str, FMI_VERSIONS))}, "
                                 f"got {fmi!r}")
-    if native and fmi != 2:
-        raise StudyError("native", f"the native C vehicle is FMI 2.0 only: build it with "
-                                   f"`fmi` 2, not {fmi}")
     if isinstance(n_contacts, bool) or int(n_contacts) != n_contacts or n_contacts < 1:
         raise StudyError("n_contacts", f"must be a positive integer (four per car of the "
                                        f"longest train), got {n_contacts}")

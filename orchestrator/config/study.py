@@ -258,9 +258,10 @@ class EngineConfig:
     ``vehicle_fmu`` is ``"native"`` (the C ``VehicleNative.fmu``), ``"python"`` (the pythonfmu
     ``Vehicle.fmu``) or ``"auto"``: native where it was built, python otherwise
     (:mod:`orchestrator.fmi.vehicle_fmus`). ``fmi`` is the FMI version of the Vehicle and Bridge
-    FMUs (2: pythonfmu, 3: pythonfmu3); the native vehicle is FMI 2.0 only. ``bridge_fmu`` makes
-    the same choice for the bridge: the C ``BridgeNative.fmu``, the pythonfmu ``Bridge.fmu``, or
-    ``"auto"`` (:func:`orchestrator.fmi.vehicle_fmus.bridge_choice`); FMI 2.0 only as well.
+    FMUs (2: pythonfmu, 3: pythonfmu3; the native FMUs are built for either version from the
+    same C code). ``bridge_fmu`` makes the same choice for the bridge: the C ``BridgeNative.fmu``,
+    the pythonfmu ``Bridge.fmu``, or ``"auto"``
+    (:func:`orchestrator.fmi.vehicle_fmus.bridge_choice`).
     """
 
     name: str
@@ -788,14 +789,6 @@ def _engine(en: Mapping, train: TrainConfig) -> EngineConfig:
                           vehicle_fmu=_choice(en, "vehicle_fmu", "engine", VEHICLE_FMU_CHOICES),
                           fmi=_fmi_version(en),
                           bridge_fmu=_choice(en, "bridge_fmu", "engine", BRIDGE_FMU_CHOICES))
-    if engine.fmi == 3 and engine.bridge_fmu == "native":
-        raise StudyError("engine.bridge_fmu", "is 'native', but the native C bridge is FMI 2.0 "
-                                              "only: with engine.fmi = 3 choose 'python' or "
-                                              "'auto'")
-    if engine.fmi == 3 and engine.vehicle_fmu == "native":
-        raise StudyError("engine.vehicle_fmu", "is 'native', but the native C vehicle is FMI 2.0 "
-                                               "only: with engine.fmi = 3 choose 'python' or "
-                                               "'auto'")
     if engine.fmi == 3 and train.fmus:
         raise StudyError("train.fmus", "names user vehicle FMUs, which the master checks against "
                                        "the FMI 2.0 interface: use engine.fmi = 2")

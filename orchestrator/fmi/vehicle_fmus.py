@@ -156,9 +156,8 @@ def vehicle_plan(study: Study, python_vehicle: str | Path) -> VehiclePlan:
     python_vehicle = Path(python_vehicle)
     native = python_vehicle.parent / NATIVE_FILE
     choice = study.engine.vehicle_fmu
-    # the native vehicle is FMI 2.0 only: with engine.fmi = 3 the cars run the pythonfmu3 vehicle
-    # (the study refuses vehicle_fmu = "native" with fmi = 3)
-    have_native = study.engine.fmi == 2 and native.is_file()
+    # beside an FMI 3.0 Vehicle.fmu the native vehicle is the FMI 3.0 one (the same C model)
+    have_native = native.is_file()
     if study.contact.hertz:  # the C vehicle has rigid contact only
         if choice == "native":
             raise StudyError("engine.vehicle_fmu",
@@ -222,7 +221,7 @@ def bridge_choice(study: Study, python_bridge: str | Path) -> tuple[Path, str]:
     python_bridge = Path(python_bridge)
     native = python_bridge.parent / NATIVE_BRIDGE_FILE
     choice = study.engine.bridge_fmu
-    have_native = study.engine.fmi == 2 and native.is_file()
+    have_native = native.is_file()
     if choice == "native" and not have_native:
         raise StudyError("engine.bridge_fmu",
                          f"is 'native' but {native} does not exist (build it with trainbridge "
@@ -232,6 +231,6 @@ def bridge_choice(study: Study, python_bridge: str | Path) -> tuple[Path, str]:
         logger.info("bridge FMU: native (%s)", native)
         return native, "native"
     if choice == "auto":
-        logger.info("bridge FMU: python (%s; no %s beside it%s)", python_bridge,
-                    NATIVE_BRIDGE_FILE, "" if study.engine.fmi == 2 else ": engine.fmi is 3")
+        logger.info("bridge FMU: python (%s; no %s beside it)", python_bridge,
+                    NATIVE_BRIDGE_FILE)
     return python_bridge, "python"
