@@ -61,6 +61,10 @@ static const char *const TB3_RENAMES[][2] = {
     {"fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"},
     {"fmuGUID", "instantiationToken"},
     {"fmuResourceLocation", "resourcePath"},
+    {"is a Real variable, not Integer", "is a Float64 variable, not Int32"},
+    {"is an Integer variable, not Real", "is an Int32 variable, not Float64"},
+    {"has Real variables only", "has Float64 variables only"},
+    {"FMI 2.0 4.2.2: it must", "FMI 3.0 fmi3DoStep: it must"},
     {"fmi2", "fmi3"},
 };
 

@@ -363,17 +363,31 @@ class FmuKind:
 
 def build_kinds(out: Path) -> list[FmuKind]:
     """Build every FMU kind into ``out``: pythonfmu FMI 2 and pythonfmu3 FMI 3 (Vehicle, Bridge),
-    and the native vehicle when a C toolchain is there."""
+    the native vehicle (FMI 2 and 3) when a C toolchain is there, and the native bridge (FMI 3)
+    when a C++ compiler and Eigen are there as well."""
     from fmus.build import build_all
     from fmus.native import NATIVE_VEHICLE_FMU, compiler_available
+    from fmus.native_bridge import NATIVE_BRIDGE_FMU, bridge_build_tools_missing
+    from fmus.native_fmi3 import build_native_bridge3, build_native_vehicle3
 
-    native = compiler_available() is None
+    native = compiler_available() is None and bridge_build_tools_missing() is None
     build_all(out / "fmi2", fmi=2, native=native)
     build_all(out / "fmi3", fmi=3)
     kinds = [FmuKind(f"{name}{fmi}", out / f"fmi{fmi}" / f"{name}.fmu", fmi)
              for fmi in (2, 3) for name in ("Vehicle", "Bridge")]
-    if native:
+    if compiler_available() is None:
+        if not native:
+            from fmus.native import build_native_vehicle
+
+            build_native_vehicle(out / "fmi2", out / "fmi2" / "Vehicle.fmu")
         kinds.append(FmuKind("VehicleNative2", out / "fmi2" / NATIVE_VEHICLE_FMU, 2,
+                             needs_resources=False))
+        build_native_vehicle3(out / "fmi3", out / "fmi3" / "Vehicle.fmu")
+        kinds.append(FmuKind("VehicleNative3", out / "fmi3" / NATIVE_VEHICLE_FMU, 3,
+                             needs_resources=False))
+    if native:
+        build_native_bridge3(out / "fmi3", out / "fmi3" / "Bridge.fmu")
+        kinds.append(FmuKind("BridgeNative3", out / "fmi3" / NATIVE_BRIDGE_FMU, 3,
                              needs_resources=False))
     return kinds
 
