@@ -363,6 +363,15 @@ static int tb3_has_time(const fmi3ValueReference vr[], size_t nvr) {
     return 0;
 }
 
+/* Index of the first value reference in vr that is a Float64 variable (time included), or -1. */
+static long tb3_first_float64(const fmi3ValueReference vr[], size_t nvr) {
+    size_t i;
+    for (i = 0; i < nvr; i++)
+        if (vr[i] == TB3_VR_TIME || (vr[i] < (fmi3ValueReference)TB3_N_VARS && !TB3_IS_INT(vr[i])))
+            return (long)i;
+    return -1;
+}
+
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
     Instance *inst = tb3_instance(instance);
@@ -403,8 +412,11 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
                         size_t nValueReferences, fmi3Int32 values[], size_t nValues) {
     if (!tb3_instance(instance)) return fmi3Error;
     if (tb3_counts_differ(instance, "fmi3GetInt32", nValueReferences, nValues)) return fmi3Error;
-    if (nValueReferences > 0 && valueReferences && tb3_has_time(valueReferences, nValueReferences))
-        return tb3_wrong_type(instance, "fmi3GetInt32", "Int32", &valueReferences[0], 1);
+    if (nValueReferences > 0 && valueReferences) {
+        long i = tb3_first_float64(valueReferences, nValueReferences);
+        if (i >= 0)
+            return tb3_wrong_type(instance, "fmi3GetInt32", "Int32", &valueReferences[i], 1);
+    }
     return (fmi3Status)tb2_fmi2GetInteger((fmi2Component)instance, valueReferences,
                                           nValueReferences, values);
 }
@@ -413,9 +425,11 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
                         size_t nValueReferences, const fmi3Int32 values[], size_t nValues) {
     if (!tb3_instance(instance)) return fmi3Error;
     if (tb3_counts_differ(instance, "fmi3SetInt32", nValueReferences, nValues)) return fmi3Error;
-    if (nValueReferences > 0 && valueReferences && tb3_has_time(valueReferences, nValueReferences))
-        return tb3_error(instance, "fmi3SetInt32: time is the independent variable (Float64) and "
-                         "cannot be set");
+    if (nValueReferences > 0 && valueReferences) {
+        long i = tb3_first_float64(valueReferences, nValueReferences);
+        if (i >= 0)
+            return tb3_wrong_type(instance, "fmi3SetInt32", "Int32", &valueReferences[i], 1);
+    }
     return (fmi3Status)tb2_fmi2SetInteger((fmi2Component)instance, valueReferences,
                                           nValueReferences, values);
 }

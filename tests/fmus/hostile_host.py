@@ -332,6 +332,92 @@ def case_null_value_references(h: Host):
     h.free(c)
 
 
+def _variables(h: Host) -> dict[str, tuple[int, str, str]]:
+    """``{name: (value reference, causality, type)}`` of an FMI 3.0 model description."""
+    root = ET.parse(h.root / "modelDescription.xml").getroot()
+    return {v.get("name"): (int(v.get("valueReference")), v.get("causality"), v.tag)
+            for v in root.find("ModelVariables")}
+
+
+def case_fmi3_misuse(h: Host):
+    """FMI 3.0 only: every recoverable misuse through raw fmi3 calls, each expected to be
+    fmi3Error with a message, with the instance stepping afterwards. Returns the labels of the
+    calls in order, the time read through the independent variable, and the two refused
+    instantiations (Model Exchange; eventModeUsed)."""
+    variables = _variables(h)
+    by = {kind: [(n, v) for n, v in variables.items() if v[1] == kind and v[2] == "Float64"]
+          for kind in ("parameter", "input", "output", "independent")}
+    param, (p_vr, _, _) = by["parameter"][0]
+    inp, (in_vr, _, _) = by["input"][0]
+    out, (out_vr, _, _) = by["output"][0]
+    time_vr = by["independent"][0][1][0]
+    ints = [(n, v[0]) for n, v in variables.items() if v[2] == "Int32"]
+    labels = []
+
+    def label(text):
+        labels.append([text, len(h.steps)])
+
+    def raw(call, restype, argtypes, *args):
+        status = h._fn(call, restype, argtypes)(*args)
+        h.record(call, status)
+        return status
+
+    arr = lambda ctype, values: (ctype * len(values))(*values)  # noqa: E731
+    vr_args = [C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p, C.c_size_t]
+    c = h.instantiate()
+    h.setup(c)
+    label(f"bad parameter {param}")
+    h.set_real(c, [p_vr], [-1.0])
+    h.call(c, "exitInitializationMode")
+    h.call(c, "reset")
+    h.initialize(c)
+    label(f"fixed parameter {param} after initialization")
+    h.set_real(c, [p_vr], [1.0])
+    label(f"non-finite input {inp}")
+    h.set_real(c, [in_vr], [float("nan")])
+    label(f"output {out} set")
+    h.set_real(c, [out_vr], [0.0])
+    label("independent variable time set")
+    h.set_real(c, [time_vr], [0.0])
+    label("unknown value reference 99999")
+    h.get_real(c, [99999])
+    label(f"{inp} as Float32")
+    raw("fmi3GetFloat32", C.c_int, vr_args, c, arr(C.c_uint, [in_vr]), 1, (C.c_float * 1)(), 1)
+    label(f"{inp} as Int32")
+    raw("fmi3SetInt32", C.c_int, vr_args, c, arr(C.c_uint, [in_vr]), 1, arr(C.c_int32, [0]), 1)
+    if ints:
+        label(f"{ints[0][0]} as Float64")
+        h.get_real(c, [ints[0][1]])
+    label("nValues differs from nValueReferences")
+    raw("fmi3GetFloat64", C.c_int, vr_args, c, arr(C.c_uint, [in_vr]), 1, (C.c_double * 2)(), 2)
+    label("event mode")
+    raw("fmi3EnterEventMode", C.c_int, [C.c_void_p], c)
+    label("directional derivative")
+    raw("fmi3GetDirectionalDerivative", C.c_int, [C.c_void_p] + [C.c_void_p, C.c_size_t] * 4,
+        c, arr(C.c_uint, [out_vr]), 1, arr(C.c_uint, [in_vr]), 1, arr(C.c_double, [1.0]), 1,
+        (C.c_double * 1)(), 1)
+    label("negative step size")
+    h.do_step(c, 0.0, -1e-3)
+    label("NULL lastSuccessfulTime")
+    raw("fmi3DoStep", C.c_int, [C.c_void_p, C.c_double, C.c_double, C.c_int, C.c_void_p,
+                                C.c_void_p, C.c_void_p, C.c_void_p],
+        c, 0.0, STEP, 1, None, None, None, None)
+    label("steps on")
+    h.do_step(c, 0.0)
+    time = h.get_real(c, [time_vr])[0]
+    h.free(c)
+    me = h._fn("fmi3InstantiateModelExchange", C.c_void_p,
+               [C.c_char_p, C.c_char_p, C.c_char_p, C.c_int, C.c_int, C.c_void_p, LOGGER3])(
+        b"me", h.guid.encode(), h.resource_location().encode(), 0, 0, None, h._logger)
+    events = h._fn("fmi3InstantiateCoSimulation", C.c_void_p,
+                   [C.c_char_p, C.c_char_p, C.c_char_p, C.c_int, C.c_int, C.c_int, C.c_int,
+                    C.c_void_p, C.c_size_t, C.c_void_p, LOGGER3, C.c_void_p])(
+        b"ev", h.guid.encode(), h.resource_location().encode(), 0, 0, 1, 0, None, 0, None,
+        h._logger, None)
+    return {"labels": labels, "time": time, "model_exchange": me is not None,
+            "event_mode": events is not None}
+
+
 CASES = {name[len("case_"):]: f for name, f in list(globals().items()) if name.startswith("case_")}
 for _form in ("file_slash", "file_localhost", "file_triple", "path", "missing"):
     CASES[f"resources_{_form}"] = _resource_case(_form)

@@ -186,3 +186,44 @@ def test_every_case_is_asserted():
     for case in CASES:
         family = case.split("_")[0] if case.startswith("resources_") else case
         assert f'"{family}' in source or f"'{family}" in source, case
+
+
+@pytest.mark.parametrize("name", ["VehicleNative3", "BridgeNative3"])
+def test_native_fmi3_misuse_is_fmi3Error_naming_the_variable(kinds, name, tmp_path):
+    """FMI 3.0 §2.2.4 (a recoverable error is fmi3Error, the instance stays usable) through raw
+    fmi3 calls on the native FMUs: a bad parameter at fmi3ExitInitializationMode, a fixed
+    parameter after initialization, NaN, an output, the independent variable, an unknown value
+    reference, the wrong type (Float32, Int32, Float64 for an Int32), nValues ≠ nValueReferences,
+    event mode, a directional derivative, a negative step, NULL output flags. Each is Error (never
+    Fatal) with a message naming the variable or the call, the instance then steps, time reads
+    the FMU's time, and Model Exchange or event-mode instantiations are NULL with a message."""
+    kind, steps, messages, result = _run(kinds, name, "fmi3_misuse", tmp_path)
+    labels = result["labels"]
+    bounds = [i for _, i in labels] + [len(steps)]
+    segments = {text: [s for _, s in steps[a:b]] for (text, _), a, b in zip(labels, bounds,
+                                                                          bounds[1:])}
+    first, *others = labels
+    assert segments[first[0]] == [OK, ERROR, OK, OK, OK], segments  # set, exit, reset, init
+    for text, _ in others[:-1]:
+        assert segments[text] == [ERROR], (text, segments[text])
+    assert segments["steps on"] == [OK, OK, None]  # doStep, getReal, freeInstance
+    assert result["time"] == pytest.approx(1e-3, rel=1e-12)
+    assert result["model_exchange"] is False and result["event_mode"] is False
+    texts = _error_texts(messages)
+    named = [text.split(" ")[-1] if text.startswith(("bad", "fixed", "non-finite", "output"))
+             else None for text, _ in labels]
+    expected = [n for n in named if n] + ["time", "99999"]
+    for word, text in zip(expected, texts[:len(expected)]):
+        assert word in text, (word, text)
+    tail = texts[len(expected):]
+    inp = labels[2][0].split(" ")[-1]
+    assert inp in tail[0] and "Float32" in tail[0], tail
+    assert inp in tail[1] and "Int32" in tail[1], tail
+    if name == "BridgeNative3":
+        assert "n_spans is an Int32 variable, not Float64" in tail[2], tail
+        tail = tail[1:]
+    assert "nValues" in tail[2] and "fmi3EnterEventMode" in tail[3], tail
+    assert "fmi3GetDirectionalDerivative" in tail[4] and "communicationStepSize" in tail[5], tail
+    assert "NULL" in tail[6] and "co-simulation only" in tail[7] and "eventModeUsed" in tail[8]
+    assert len(tail) == 9, tail
+    _assert_truthful(kind, messages)
