@@ -120,12 +120,6 @@ def test_engine_fmi_other_values_are_exit_2(value, tmp_path, capsys):
     assert "engine.fmi" in capsys.readouterr().err
 
 
-def test_native_vehicle_with_fmi3_is_refused():
-    with pytest.raises(StudyError) as info:
-        load_study(overrides={"engine.fmi": 3, "engine.vehicle_fmu": "native"})
-    assert info.value.setting == "engine.vehicle_fmu"
-
-
 def test_fmu_dir_of_the_other_fmi_version_is_exit_2(fmu_dir, fmu3_dir):
     with pytest.raises(StudyError, match="FMI 2.0, but engine.fmi is 3"):
         locate_fmus(fmu_dir, fmi=3)

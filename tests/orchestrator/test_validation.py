@@ -122,20 +122,20 @@ def test_no_module_outside_the_cli_spells_a_flag():
 
 
 def test_the_cli_helpers_name_parameters_and_the_command_names_flags(tmp_path, capsys):
-    """``build_fmus`` (a helper of the CLI, callable as a library) says ``native`` and
-    ``fmi``; ``trainbridge build`` says ``--native`` and ``--fmi`` (the parser's translation)."""
+    """``build_fmus`` (a helper of the CLI, callable as a library) says ``fmi`` and
+    ``n_contacts``; ``trainbridge build`` says ``--contacts`` (the parser's translation)."""
     from orchestrator.cli.runner import build_fmus
     from orchestrator.errors import StudyError
 
     with pytest.raises(StudyError) as info:
-        build_fmus(out=tmp_path, n_contacts=4, native=True, fmi=3)
-    assert info.value.setting == "native" and "`fmi`" in info.value.message
+        build_fmus(out=tmp_path, n_contacts=4, fmi=4)
+    assert info.value.setting == "fmi" and "--" not in str(info.value)
     with pytest.raises(StudyError) as info:
         build_fmus(out=tmp_path, n_contacts=0)
     assert info.value.setting == "n_contacts" and "--" not in str(info.value)
-    code = main(["build", "--native", "--fmi", "3", "--out", str(tmp_path / "b")])
+    code = main(["build", "--contacts", "0", "--out", str(tmp_path / "b")])
     err = capsys.readouterr().err
-    assert code == 2 and "--native the native C vehicle is FMI 2.0 only" in err and "--fmi 2" in err
+    assert code == 2 and "--contacts" in err and "n_contacts" not in err
     assert not (tmp_path / "b").exists()
 
 
