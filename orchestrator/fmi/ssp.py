@@ -2,7 +2,9 @@
 
 The archive holds ``SystemStructure.ssd`` and one FMU per component: ``resources/car1.fmu`` …
 (a copy of the FMU that car runs: ``VehicleNative.fmu`` for the C vehicle, ``Vehicle.fmu`` for the
-pythonfmu one, or a user's FMU of ``[train.fmus]``) and ``resources/bridge.fmu`` (``Bridge.fmu``):
+pythonfmu one, or a user's FMU of ``[train.fmus]``) and ``resources/bridge.fmu`` (``Bridge.fmu``),
+all of the study's ``engine.fmi`` version (FMI 3.0 components are typed ``Real``/``Integer`` in
+the SSD, SSP 1.0's types of ``Float64``/``Int32``):
 one ``Vehicle`` component per car with the study's parameters (``x0`` from the train layout,
 ``speed``), one ``Bridge`` component, and the one-to-one connections of docs/interfaces.md:
 
@@ -22,7 +24,7 @@ the start values of its model description and in ``resources/start_values.json``
 bindings are not applied by every reader without an option (ecos 0.7 applies a set only when
 ``--parameterSet`` names it, and sets no start values itself). The project's FMUs read that file
 when they are instantiated: the pythonfmu vehicle and bridge, and the native C vehicle
-(``fmus/vehicle/native/fmi2.c``). A user's FMU of ``[train.fmus]`` gets the same copy, but its
+(``fmus/vehicle/native/fmi2.c``, also under its FMI 3.0 interface ``fmi3.c``). A user's FMU of ``[train.fmus]`` gets the same copy, but its
 binary need not read either: in a host that applies no parameter set it may run with its own
 defaults, so name the set (``ecos simulate --parameterSet trainbridge``) for such a system.
 Connectors carry the FMU variables' units, defined in ``ssd:Units``.
@@ -58,6 +60,8 @@ _TO_BRIDGE = (("x", "x"), ("Fy_s", "Fy"), ("Mx_s", "Mx"), ("Fz_s", "Fz"), ("m", 
 #: The one ParameterSet name of every component.
 PARAMETER_SET = "trainbridge"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+#: SSP 1.0 types of FMI 3.0 variables (SSP 1.0 has FMI 2.0's Real and Integer).
+_SSP_TYPES = {"Float64": "Real", "Int32": "Integer"}
 
 
 class _Interface:
@@ -77,7 +81,7 @@ class _Interface:
 
         md = read_model_description(str(fmu))
         for v in md.modelVariables:
-            self.types[v.name] = v.type
+            self.types[v.name] = _SSP_TYPES.get(v.type, v.type)
             if v.unit:
                 self.units[v.name] = v.unit
         for unit in md.unitDefinitions:
@@ -236,7 +240,7 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
         raise ValueError(f"`out` must end in .ssp, got {out.name}")
     layout = train_layout(study.train.cars)
     vehicle, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
-                                  n_contacts=layout.n_contacts)
+                                  n_contacts=layout.n_contacts, fmi=study.engine.fmi)
     plan = vehicle_plan(study, vehicle)  # engine.vehicle_fmu and [train.fmus]
     out.parent.mkdir(parents=True, exist_ok=True)
     # written under a temporary name beside `out`, then renamed: a reader never sees a partial
@@ -269,15 +273,18 @@ def fmu_with_start_values(fmu: str | Path, starts: dict[str, float]) -> bytes:
     """
     with zipfile.ZipFile(fmu) as src:
         root = ElementTree.fromstring(src.read("modelDescription.xml"))
+        fmi3 = root.get("fmiVersion", "").startswith("3")
         missing = set(starts)
-        for var in root.iter("ScalarVariable"):
+        # FMI 2.0: <ScalarVariable name=...><Real start=.../>; FMI 3.0: <Float64 name=... start=.../>
+        for var in root.find("ModelVariables") if fmi3 else root.iter("ScalarVariable"):
             name = var.get("name")
             if name in starts:
-                typed = var[0]
+                typed = var if fmi3 else var[0]
                 if "start" not in typed.attrib:
                     raise KeyError(f"{Path(fmu).name}: {name} has no start value to set")
                 value = starts[name]
-                typed.set("start", str(int(value)) if typed.tag == "Integer" else repr(float(value)))
+                integer = typed.tag in ("Integer", "Int32")
+                typed.set("start", str(int(value)) if integer else repr(float(value)))
                 missing.discard(name)
         if missing:
             raise KeyError(f"{Path(fmu).name} has no variable {sorted(missing)[0]!r}")
