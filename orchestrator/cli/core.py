@@ -136,16 +136,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "build", help="build Vehicle.fmu and Bridge.fmu", formatter_class=_Formatter,
         description="Build the two FMUs (FMI 2.0 co-simulation, pythonfmu; --fmi 3: FMI 3.0 "
                     "co-simulation, pythonfmu3); with --native also "
-                    "VehicleNative.fmu, the vehicle in C (no Python at run time), compiled with "
-                    "CMake and the system C compiler through FMPy's source-FMU build.",
+                    "VehicleNative.fmu and BridgeNative.fmu, the vehicle and bridge in C (no "
+                    "Python at run time; of the --fmi version), compiled with CMake and the "
+                    "system C and C++ compilers through FMPy's source-FMU build.",
         epilog="Examples:\n  trainbridge build --out fmus_out --contacts 32\n"
                "  trainbridge build --native --out fmus_out\n"
-               "  trainbridge build --fmi 3 --out fmus3_out")
+               "  trainbridge build --fmi 3 --out fmus3_out\n"
+               "  trainbridge build --native --fmi 3 --out fmus3_out")
     p.add_argument("--out", default=".", metavar="DIR", help="output directory")
     p.add_argument("--contacts", dest="n_contacts", type=int, default=32, metavar="N",
                    help="contact slots of Bridge.fmu (>= 4 x number of cars)")
     p.add_argument("--native", action="store_true",
-                   help="also compile VehicleNative.fmu (C; needs cmake and a C compiler)")
+                   help="also compile VehicleNative.fmu and BridgeNative.fmu (C; need cmake, a C "
+                        "and C++ compiler and the Eigen headers)")
     p.add_argument("--fmi", type=int, choices=[2, 3], default=2,
                    help="FMI version: 2 (pythonfmu) or 3 (FMI 3.0 Co-Simulation, pythonfmu3)")
     p.set_defaults(func=_cmd_build)
