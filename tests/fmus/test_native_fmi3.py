@@ -13,6 +13,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -27,11 +28,12 @@ from fmpy.validation import validate_fmu
 from fmus.build import build_all
 from fmus.native import compiler_available
 from fmus.native_bridge import bridge_build_tools_missing
+from fmus.native_fmi3 import build_native_bridge3, build_native_vehicle3
 from fmus.vehicle.params import TRACTOR
 
 from .test_native_bridge import random_loads
 from .test_native_vehicle import INPUTS as VEHICLE_INPUTS
-from .test_native_vehicle import TRAILER_STATIC_LOAD, rail_motion
+from .test_native_vehicle import TRAILER_STATIC_LOAD, _libasan, rail_motion
 
 H = 1e-3
 NC = 32
@@ -42,10 +44,18 @@ _MISSING = compiler_available() or bridge_build_tools_missing()
 pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"no native build tools: {_MISSING}")
 
 
+#: Set by :func:`test_fmi3_tier_under_address_and_undefined_sanitizers`: a directory whose
+#: ``fmi3`` folder holds sanitizer builds of the FMI 3.0 native FMUs.
+SANITIZED_ENV = "TB_TEST_NATIVE_FMI3_DIR"
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     """``{2: dir, 3: dir}``, each with the pythonfmu and native FMUs of that FMI version, built by
     the library call behind ``trainbridge build --native --fmi N``."""
+    if os.environ.get(SANITIZED_ENV):
+        root = Path(os.environ[SANITIZED_ENV])
+        return {fmi: root / f"fmi{fmi}" for fmi in (2, 3)}
     out = tmp_path_factory.mktemp("native3")
     for fmi in (2, 3):
         build_all(out / f"fmi{fmi}", fmi=fmi, native=True)
@@ -305,3 +315,48 @@ def test_fmi3_bridge_runs_in_ecos_without_ld_preload(built, tmp_path):
     assert len(rows) >= 100
     key = next(k for k in rows[0] if k.strip().endswith("span[1].mid.z[REAL]"))
     assert float(rows[-1][key]) == 0.0
+
+
+# ---- robustness -----------------------------------------------------------------------------
+
+
+def test_fmi3_tier_under_address_and_undefined_sanitizers(built, tmp_path, monkeypatch):
+    """The equivalence tests of this module and the hostile host's FMI 3.0 misuse case again, on
+    -fsanitize=address,undefined builds of both FMI 3.0 native FMUs (an out-of-bounds access, a
+    use after free or undefined behaviour aborts the run)."""
+    from .hostile_host import FmuKind, run_case
+
+    if os.environ.get(SANITIZED_ENV):
+        pytest.skip("already running on the sanitizer build")
+    libasan = _libasan()
+    if libasan is None:
+        pytest.skip("gcc's libasan is not installed")
+    shutil.copytree(built[2], tmp_path / "fmi2")
+    (tmp_path / "fmi3").mkdir()
+    for name in ("Vehicle.fmu", "Bridge.fmu"):
+        shutil.copy2(built[3] / name, tmp_path / "fmi3" / name)
+    vehicle = build_native_vehicle3(tmp_path / "fmi3", built[3] / "Vehicle.fmu", sanitize=True)
+    bridge = build_native_bridge3(tmp_path / "fmi3", built[3] / "Bridge.fmu", sanitize=True)
+    for fmu in (vehicle, bridge):
+        with zipfile.ZipFile(fmu) as z:
+            so = z.extract(f"binaries/x86_64-linux/{fmu.stem}.so", tmp_path / "so")
+        dyn = subprocess.run(["readelf", "-d", so], capture_output=True,
+                             text=True).stdout if shutil.which("readelf") else ""
+        assert not dyn or ("libasan" in dyn and "libubsan" in dyn), dyn
+    env = dict(os.environ, LD_PRELOAD=libasan, ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
+               UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    out = subprocess.run([sys.executable, "-m", "pytest", __file__, "-q", "-p",
+                          "no:cacheprovider", "-k", "equals or time_is"],
+                         cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True,
+                         env={**env, SANITIZED_ENV: str(tmp_path)}, timeout=900)
+    report = out.stdout + out.stderr
+    assert out.returncode == 0, report[-4000:]
+    assert "AddressSanitizer" not in report and "runtime error" not in report, report[-4000:]
+    assert re.search(r"\b6 passed", out.stdout), out.stdout[-2000:]
+    for key in ("LD_PRELOAD", "ASAN_OPTIONS", "UBSAN_OPTIONS"):
+        monkeypatch.setenv(key, env[key])
+    for fmu in (vehicle, bridge):
+        rc, record, err = run_case(FmuKind(fmu.stem, fmu, 3, needs_resources=False),
+                                   "fmi3_misuse", tmp_path / "misuse")
+        assert rc == 0 and record is not None, err[-4000:]
+        assert "AddressSanitizer" not in err and "runtime error" not in err, err[-4000:]
