@@ -9,6 +9,7 @@ description. Misuse through raw fmi3 calls is in ``test_hostile_host.py`` (``fmi
 """
 
 import csv
+import ctypes
 import os
 import re
 import shutil
@@ -360,3 +361,38 @@ def test_fmi3_tier_under_address_and_undefined_sanitizers(built, tmp_path, monke
                                    "fmi3_misuse", tmp_path / "misuse")
         assert rc == 0 and record is not None, err[-4000:]
         assert "AddressSanitizer" not in err and "runtime error" not in err, err[-4000:]
+
+
+@pytest.mark.parametrize("name", ["VehicleNative.fmu", "BridgeNative.fmu"])
+def test_many_steps_and_states_without_memory_growth(built, tmp_path, name):
+    """10⁶ fmi3DoStep calls (vehicle; 2·10⁵ for the 3-span bridge) and 10⁴ FMU state
+    save/restore/free cycles through the FMI 3.0 layer: the resident memory grows by < 1 MiB."""
+    from .test_native_vehicle import _statm_rss_kib
+
+    d = Driver(built[3] / name, tmp_path / "u")
+    d.start()
+    fmu = d.fmu
+    do_step, instance = fmu.fmi3DoStep, fmu.component
+    flags = [ctypes.c_bool() for _ in range(3)]
+    last = ctypes.c_double()
+    refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+    n_steps = 1_000_000 if name.startswith("Vehicle") else 200_000
+
+    def run(n, start):
+        for k in range(start, start + n):
+            do_step(instance, k * H, H, True, *refs)
+
+    run(10_000, 0)
+    for s in [fmu.getFMUState() for _ in range(3)]:
+        fmu.freeFMUState(s)
+    before = _statm_rss_kib()
+    run(n_steps, 10_000)
+    for _ in range(10_000):
+        s = fmu.getFMUState()
+        fmu.setFMUState(s)
+        fmu.freeFMUState(s)
+    after = _statm_rss_kib()
+    t = d.get(["time"])[0]
+    d.free()
+    assert after - before < 1024, f"RSS grew by {after - before} KiB"
+    assert t == pytest.approx((n_steps + 10_000) * H, rel=1e-9)
