@@ -110,6 +110,7 @@ def _cmd_export_ssp(args) -> int:
     study = study_from_args(args, {"train.speed_kmh": args.speed, "run.dt": args.dt,
                                    "engine.fmu_dir": args.fmu_dir,
                                    "engine.vehicle_fmu": args.vehicle_fmu,
+                                   "engine.fmi": args.fmi,
                                    "track.irregularity": "none"})
     path = export_ssp(study, args.out)
     print(f"wrote {path}")
@@ -135,16 +136,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "build", help="build Vehicle.fmu and Bridge.fmu", formatter_class=_Formatter,
         description="Build the two FMUs (FMI 2.0 co-simulation, pythonfmu; --fmi 3: FMI 3.0 "
                     "co-simulation, pythonfmu3); with --native also "
-                    "VehicleNative.fmu, the vehicle in C (no Python at run time), compiled with "
-                    "CMake and the system C compiler through FMPy's source-FMU build.",
+                    "VehicleNative.fmu and BridgeNative.fmu, the vehicle and bridge in C (no "
+                    "Python at run time; of the --fmi version), compiled with CMake and the "
+                    "system C and C++ compilers through FMPy's source-FMU build.",
         epilog="Examples:\n  trainbridge build --out fmus_out --contacts 32\n"
                "  trainbridge build --native --out fmus_out\n"
-               "  trainbridge build --fmi 3 --out fmus3_out")
+               "  trainbridge build --fmi 3 --out fmus3_out\n"
+               "  trainbridge build --native --fmi 3 --out fmus3_out")
     p.add_argument("--out", default=".", metavar="DIR", help="output directory")
     p.add_argument("--contacts", dest="n_contacts", type=int, default=32, metavar="N",
                    help="contact slots of Bridge.fmu (>= 4 x number of cars)")
     p.add_argument("--native", action="store_true",
-                   help="also compile VehicleNative.fmu (C; needs cmake and a C compiler)")
+                   help="also compile VehicleNative.fmu and BridgeNative.fmu (C; need cmake, a C "
+                        "and C++ compiler and the Eigen headers)")
     p.add_argument("--fmi", type=int, choices=[2, 3], default=2,
                    help="FMI version: 2 (pythonfmu) or 3 (FMI 3.0 Co-Simulation, pythonfmu3)")
     p.set_defaults(func=_cmd_build)
@@ -208,6 +212,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
     _add_vehicle_fmu_argument(p)
+    p.add_argument("--fmi", type=int, choices=[2, 3], default=None,
+                   help="FMI version of the FMUs in the archive: 2 or 3 (FMI 3.0 Co-Simulation; "
+                        "default: the study's engine.fmi)")
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.set_defaults(func=_cmd_export_ssp)
 
