@@ -126,10 +126,19 @@ def vars_header(root: ET.Element, guid: str) -> str:
 
 def native_model_description(root: ET.Element, guid: str) -> str:
     """The native FMU's ``modelDescription.xml``: ``root`` with the implementation part changed."""
+    return native_cs_description(root, guid, MODEL_IDENTIFIER, C_SOURCES,
+                                 "trainbridge fmus/native.py (C, FMI 2.0; interface of "
+                                 f"{root.get('generationTool', 'the pythonfmu Vehicle')})")
+
+
+def native_cs_description(root: ET.Element, guid: str, model_identifier: str,
+                          sources: tuple[str, ...], generation_tool: str) -> str:
+    """``root`` (a pythonfmu FMI 2.0 model description) as a native FMU's: ``guid``, the
+    ``generation_tool``, and a ``CoSimulation`` element of ``model_identifier`` listing its
+    ``sources``; the variables are left as they are (one interface for both builds)."""
     root = ET.fromstring(ET.tostring(root))
     root.set("guid", guid)
-    root.set("generationTool", "trainbridge fmus/native.py (C, FMI 2.0; interface of "
-                               f"{root.get('generationTool', 'the pythonfmu Vehicle')})")
+    root.set("generationTool", generation_tool)
     root.set("description", (root.get("description") or "") + " [native C implementation]")
     cs = root.find("CoSimulation")
     for key in list(cs.attrib):
@@ -137,7 +146,7 @@ def native_model_description(root: ET.Element, guid: str) -> str:
     for child in list(cs):
         cs.remove(child)
     cs.attrib.update({
-        "modelIdentifier": MODEL_IDENTIFIER,
+        "modelIdentifier": model_identifier,
         "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true",
         "canInterpolateInputs": "false",
@@ -150,7 +159,7 @@ def native_model_description(root: ET.Element, guid: str) -> str:
         "providesDirectionalDerivative": "false",
     })
     files = ET.SubElement(cs, "SourceFiles")
-    for name in C_SOURCES:
+    for name in sources:
         ET.SubElement(files, "File", name=name)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -156,34 +156,10 @@ def bridge_vars_header(root: ET.Element, guid: str) -> str:
 
 def native_model_description(root: ET.Element, guid: str) -> str:
     """The native FMU's ``modelDescription.xml``: ``root`` with the implementation part changed."""
-    root = ET.fromstring(ET.tostring(root))
-    root.set("guid", guid)
-    root.set("generationTool", "trainbridge fmus/native_bridge.py (C and Eigen, FMI 2.0; "
-                               f"interface of {root.get('generationTool', 'the pythonfmu Bridge')})")
-    root.set("description", (root.get("description") or "") + " [native C implementation]")
-    cs = root.find("CoSimulation")
-    for key in list(cs.attrib):
-        del cs.attrib[key]
-    for child in list(cs):
-        cs.remove(child)
-    cs.attrib.update({
-        "modelIdentifier": MODEL_IDENTIFIER,
-        "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true",
-        "canInterpolateInputs": "false",
-        "maxOutputDerivativeOrder": "0",
-        "canRunAsynchronuously": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "true",
-        "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "false",
-    })
-    files = ET.SubElement(cs, "SourceFiles")
-    for name in C_SOURCES:
-        ET.SubElement(files, "File", name=name)
-    ET.indent(root)
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    return native.native_cs_description(
+        root, guid, MODEL_IDENTIFIER, C_SOURCES,
+        "trainbridge fmus/native_bridge.py (C and Eigen, FMI 2.0; interface of "
+        f"{root.get('generationTool', 'the pythonfmu Bridge')})")
 
 
 def build_description() -> str:
