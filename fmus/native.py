@@ -45,13 +45,26 @@ NATIVE_DIR = HERE / "vehicle" / "native"
 #: File name of the native vehicle FMU in a build directory (beside ``Vehicle.fmu``).
 NATIVE_VEHICLE_FMU = "VehicleNative.fmu"
 MODEL_IDENTIFIER = "VehicleNative"
-#: The model's C sources, in compile order (the FMI plumbing apart from the equations).
-C_SOURCES = ("model.c", "fmi2.c")
-C_HEADERS = ("model.h",)
+#: The C layer both native FMUs share: the FMI 2.0 plumbing (registry, logging, instantiation,
+#: get/set/step checks, serialized states, the FMI functions alike in both) and start_values.json.
+SHARED_DIR = HERE / "native_fmi"
+SHARED_SOURCES = ("start_values.c", "tb_fmi2.c")
+SHARED_HEADERS = ("start_values.h", "tb_fmi2.h", "tb_fmi2_calls.h")
+#: The FMU's C sources, in compile order: the equations (model.c), the shared layer, and the
+#: vehicle's own FMI plumbing (fmi2.c).
+C_SOURCES = ("model.c", *SHARED_SOURCES, "fmi2.c")
+C_HEADERS = ("model.h", *SHARED_HEADERS)
 #: The standard's FMI 2.0 headers, vendored in fmus/fmi_headers.
 FMI_HEADER_DIR = HERE / "fmi_headers"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _KINDS = {"parameter": 0, "input": 1, "output": 2}
+
+
+def native_source(native_dir: Path, name: str) -> Path:
+    """The file ``name`` of a native FMU's ``sources/``: the FMU's own (in ``native_dir``) or,
+    when it has none of that name, the shared layer's (``fmus/native_fmi``)."""
+    own = native_dir / name
+    return own if own.is_file() else SHARED_DIR / name
 
 
 def compiler_available() -> str | None:
@@ -99,7 +112,7 @@ def _guid(root: ET.Element) -> str:
         if element is not None:
             digest.update(ET.tostring(element))
     for name in (*C_SOURCES, *C_HEADERS):
-        digest.update((NATIVE_DIR / name).read_bytes())
+        digest.update(native_source(NATIVE_DIR, name).read_bytes())
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
 
 
@@ -178,7 +191,7 @@ def stage_native_vehicle(stage: Path, reference_fmu: Path) -> Path:
     sources = stage / "sources"
     sources.mkdir(parents=True)
     for name in (*C_SOURCES, *C_HEADERS):
-        shutil.copy2(NATIVE_DIR / name, sources / name)
+        shutil.copy2(native_source(NATIVE_DIR, name), sources / name)
     for name in FMI_HEADERS:
         shutil.copy2(FMI_HEADER_DIR / name, sources / name)
     (sources / "vehicle_vars.h").write_text(vars_header(root, guid))

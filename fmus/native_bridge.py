@@ -28,7 +28,8 @@ import zipfile
 from pathlib import Path
 
 from . import native
-from .native import FMI_HEADERS, HERE, _compile, _reference_xml, c_name
+from .native import (FMI_HEADERS, HERE, SHARED_HEADERS, SHARED_SOURCES, _compile, _reference_xml,
+                     c_name, native_source)
 
 logger = logging.getLogger(__name__)
 
@@ -39,8 +40,10 @@ NATIVE_DIR = HERE / "bridge" / "native"
 #: File name of the native bridge FMU in a build directory (beside ``Bridge.fmu``).
 NATIVE_BRIDGE_FMU = "BridgeNative.fmu"
 MODEL_IDENTIFIER = "BridgeNative"
-C_SOURCES = ("model.c", "start_values.c", "fmi2.c", "eigen_sygv.cpp")
-C_HEADERS = ("model.h", "start_values.h")
+#: The FMU's sources in compile order: the equations, the layer shared with the native vehicle
+#: (fmus/native_fmi), the bridge's own FMI plumbing and the call into Eigen.
+C_SOURCES = ("model.c", *SHARED_SOURCES, "fmi2.c", "eigen_sygv.cpp")
+C_HEADERS = ("model.h", *SHARED_HEADERS)
 #: The Eigen modules ``eigen_sygv.cpp`` includes and the modules they include.
 EIGEN_MODULES = ("Core", "Cholesky", "Eigenvalues", "Householder", "Jacobi", "LU", "Geometry",
                  "SVD", "QR")
@@ -105,7 +108,7 @@ def _guid(root: ET.Element) -> str:
         if element is not None:
             digest.update(ET.tostring(element))
     for name in (*C_SOURCES, *C_HEADERS):
-        digest.update((NATIVE_DIR / name).read_bytes())
+        digest.update(native_source(NATIVE_DIR, name).read_bytes())
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
 
 
@@ -165,7 +168,7 @@ def native_model_description(root: ET.Element, guid: str) -> str:
 def build_description() -> str:
     """``sources/buildDescription.xml`` (FMI 3.0 schema) for tools that rebuild the sources.
 
-    One source file set (FMPy builds the first only): three C99 files and one C++ file, the call
+    One source file set (FMPy builds the first only): four C99 files and one C++ file, the call
     into Eigen, which a C and C++ toolchain such as CMake's compiles by its extension.
     """
     files = "\n".join(f'      <SourceFile name="{n}"/>' for n in C_SOURCES)
@@ -173,8 +176,9 @@ def build_description() -> str:
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<fmiBuildDescription fmiVersion="3.0">\n'
         f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" '
-        'description="C99 (model.c, start_values.c, fmi2.c) and C++11 (eigen_sygv.cpp: the '
-        'span eigen-solution by the bundled header-only Eigen 3, sources/Eigen, MPL 2.0)">\n'
+        'description="C99 (model.c, start_values.c, tb_fmi2.c, fmi2.c) and C++11 '
+        '(eigen_sygv.cpp: the span eigen-solution by the bundled header-only Eigen 3, '
+        'sources/Eigen, MPL 2.0)">\n'
         '    <SourceFileSet>\n'
         f"{files}\n"
         "    </SourceFileSet>\n"
@@ -217,7 +221,7 @@ def stage_native_bridge(stage: Path, reference_fmu: Path) -> Path:
     sources = stage / "sources"
     sources.mkdir(parents=True)
     for name in (*C_SOURCES, *C_HEADERS):
-        shutil.copy2(NATIVE_DIR / name, sources / name)
+        shutil.copy2(native_source(NATIVE_DIR, name), sources / name)
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
     for name in FMI_HEADERS:
         shutil.copy2(headers / name, sources / name)
@@ -269,13 +273,13 @@ def build_native_bridge(out_dir: str | Path = ".", reference_fmu: str | Path | N
         build_dir.mkdir()
         options = {"CMAKE_C_FLAGS:STRING": "-std=c99 -Wall -Wextra",
                    "CMAKE_CXX_FLAGS:STRING": "-std=c++11 -Wall",
-                   "CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm"}
+                   "CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm -lpthread"}
         configuration = "Release"
         if sanitize:
             flags = "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all"
             options = {"CMAKE_C_FLAGS:STRING": f"-std=c99 -g {flags}",
                        "CMAKE_CXX_FLAGS:STRING": f"-std=c++11 -g {flags}",
-                       "CMAKE_SHARED_LINKER_FLAGS:STRING": f"{flags} -lm"}
+                       "CMAKE_SHARED_LINKER_FLAGS:STRING": f"{flags} -lm -lpthread"}
             configuration = "Debug"
         _compile(stage, build_dir, configuration, options)
         fmu = out / file_name

@@ -6,7 +6,7 @@ the implementation part changed (``modelIdentifier``, ``instantiationToken``, ge
 ``CoSimulation`` capabilities), so variables, units, descriptions and model structure are those of
 the FMI 3.0 pythonfmu FMU. The C code is the FMI 2.0 FMU's: ``fmi3.c`` compiles ``fmi2.c`` into its
 own translation unit as static functions and puts the FMI 3.0 functions of ``fmi3_over_fmi2.h``
-over them (``fmus/fmi3_over_fmi2.h`` says how each maps). The generated variable header
+over them (``fmus/native_fmi/fmi3_over_fmi2.h`` says how each maps). The generated variable header
 (``vehicle_vars.h``, ``bridge_vars.h``) is made by the FMI 2.0 builders from an FMI 2.0 view of
 the FMI 3.0 variables (same names, value references, causalities and start values; the FMI 3.0
 independent variable ``time`` is the one variable past the FMI 2.0 table), so the two versions
@@ -79,8 +79,8 @@ def _token(root: ET.Element, native_dir: Path, names: tuple[str, ...], salt: byt
         if element is not None:
             digest.update(ET.tostring(element))
     for name in names:
-        digest.update((native_dir / name).read_bytes())
-    digest.update((native.HERE / SHARED_HEADER).read_bytes())
+        digest.update(native.native_source(native_dir, name).read_bytes())
+    digest.update((native.SHARED_DIR / SHARED_HEADER).read_bytes())
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
 
 
@@ -145,8 +145,8 @@ def _reference_root(reference_fmu: Path) -> ET.Element:
 
 def _copy_sources(sources: Path, native_dir: Path, names: tuple[str, ...]) -> None:
     for name in names:
-        shutil.copy2(native_dir / name, sources / name)
-    shutil.copy2(native.HERE / SHARED_HEADER, sources / SHARED_HEADER)
+        shutil.copy2(native.native_source(native_dir, name), sources / name)
+    shutil.copy2(native.SHARED_DIR / SHARED_HEADER, sources / SHARED_HEADER)
     for name in (*native.FMI_HEADERS, *FMI3_HEADERS):
         shutil.copy2(native.FMI_HEADER_DIR / name, sources / name)
 
@@ -176,9 +176,10 @@ def stage_native_vehicle3(stage: Path, reference_fmu: Path) -> Path:
     _copy_sources(sources, native.NATIVE_DIR, files)
     (sources / "vehicle_vars.h").write_text(native.vars_header(view, token))
     (sources / "buildDescription.xml").write_text(build_description3(
-        native.MODEL_IDENTIFIER, ("model.c", "fmi3.c"),
-        "C99: model.c (the car) and fmi3.c (FMI 3.0 over the FMI 2.0 plumbing of fmi2.c, "
-        "which fmi3.c includes)", (("m", "C maths library"),)))
+        native.MODEL_IDENTIFIER, tuple("fmi3.c" if n == "fmi2.c" else n for n in native.C_SOURCES),
+        "C99: model.c (the car), start_values.c and tb_fmi2.c (the layer shared with the native "
+        "bridge) and fmi3.c (FMI 3.0 over the FMI 2.0 plumbing of fmi2.c, which fmi3.c "
+        "includes)", (("m", "C maths library"),)))
     (stage / "modelDescription.xml").write_text(
         native_model_description3(root, native.MODEL_IDENTIFIER, token, "C"))
     docs = stage / "documentation"
@@ -204,9 +205,9 @@ def stage_native_bridge3(stage: Path, reference_fmu: Path) -> Path:
     compiled = tuple("fmi3.c" if n == "fmi2.c" else n for n in nb.C_SOURCES)
     (sources / "buildDescription.xml").write_text(build_description3(
         nb.MODEL_IDENTIFIER, compiled,
-        "C99 (model.c, start_values.c, fmi3.c: FMI 3.0 over the FMI 2.0 plumbing of fmi2.c, "
-        "which fmi3.c includes) and C++11 (eigen_sygv.cpp: the span eigen-solution by the "
-        "bundled header-only Eigen 3, sources/Eigen, MPL 2.0)",
+        "C99 (model.c, start_values.c, tb_fmi2.c, fmi3.c: FMI 3.0 over the FMI 2.0 plumbing of "
+        "fmi2.c, which fmi3.c includes) and C++11 (eigen_sygv.cpp: the span eigen-solution by "
+        "the bundled header-only Eigen 3, sources/Eigen, MPL 2.0)",
         (("m", "C maths library"), ("stdc++", "C++ runtime (eigen_sygv.cpp)"))))
     (stage / "modelDescription.xml").write_text(
         native_model_description3(root, nb.MODEL_IDENTIFIER, token, "C and Eigen"))
@@ -267,5 +268,5 @@ def build_native_bridge3(out_dir: str | Path, reference_fmu: str | Path, *,
         raise RuntimeError(f"cannot build the native bridge FMU: {missing}")
     options = {"CMAKE_C_FLAGS:STRING": "-std=c99 -Wall -Wextra -fvisibility=hidden",
                "CMAKE_CXX_FLAGS:STRING": "-std=c++11 -Wall -fvisibility=hidden",
-               "CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm"}
+               "CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm -lpthread"}
     return _build(stage_native_bridge3, reference_fmu, out_dir, file_name, options, sanitize)

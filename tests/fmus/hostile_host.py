@@ -430,8 +430,8 @@ class FmuKind:
     """One kind of FMU under test: its file, FMI version and what it needs.
 
     ``needs_resources`` is False for an FMU that runs without its resources folder (the native
-    vehicle reads only an optional ``start_values.json`` from it). A new kind (the native bridge)
-    is one more :class:`FmuKind` in :func:`build_kinds`.
+    FMUs read only an optional ``start_values.json`` from it). A new kind is one more
+    :class:`FmuKind` in :func:`build_kinds`.
     """
 
     name: str
@@ -449,8 +449,8 @@ class FmuKind:
 
 def build_kinds(out: Path) -> list[FmuKind]:
     """Build every FMU kind into ``out``: pythonfmu FMI 2 and pythonfmu3 FMI 3 (Vehicle, Bridge),
-    the native vehicle (FMI 2 and 3) when a C toolchain is there, and the native bridge (FMI 3)
-    when a C++ compiler and Eigen are there as well."""
+    the native vehicle (FMI 2 and 3) when a C toolchain is there, and the native bridge (FMI 2
+    and 3) when a C++ compiler and Eigen are there as well."""
     from fmus.build import build_all
     from fmus.native import NATIVE_VEHICLE_FMU, compiler_available
     from fmus.native_bridge import NATIVE_BRIDGE_FMU, bridge_build_tools_missing
@@ -472,6 +472,8 @@ def build_kinds(out: Path) -> list[FmuKind]:
         kinds.append(FmuKind("VehicleNative3", out / "fmi3" / NATIVE_VEHICLE_FMU, 3,
                              needs_resources=False))
     if native:
+        kinds.append(FmuKind("BridgeNative2", out / "fmi2" / NATIVE_BRIDGE_FMU, 2,
+                             needs_resources=False))
         build_native_bridge3(out / "fmi3", out / "fmi3" / "Bridge.fmu")
         kinds.append(FmuKind("BridgeNative3", out / "fmi3" / NATIVE_BRIDGE_FMU, 3,
                              needs_resources=False))

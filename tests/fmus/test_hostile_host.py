@@ -11,7 +11,7 @@ asserts, against what the FMI standard asks (FMI 2.0.4 and 3.0, cited per case):
   an abort at exit or a hang fails the case).
 
 The kinds are pythonfmu FMI 2.0 and pythonfmu3 FMI 3.0 (Vehicle and Bridge), the native C
-vehicle (FMI 2.0 and 3.0) and the native C bridge (FMI 3.0); a new kind is one more entry of
+vehicle and the native C bridge (FMI 2.0 and 3.0 each); a new kind is one more entry of
 ``hostile_host.build_kinds``.
 """
 
@@ -23,7 +23,7 @@ from .hostile_host import CASES, run_case
 
 OK, ERROR, FATAL = 0, 3, 4
 KIND_NAMES = ["Vehicle2", "Bridge2", "Vehicle3", "Bridge3", "VehicleNative2", "VehicleNative3",
-              "BridgeNative3"]
+              "BridgeNative2", "BridgeNative3"]
 
 
 @pytest.fixture(scope="module")

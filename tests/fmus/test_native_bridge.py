@@ -198,14 +198,14 @@ def test_fmu_carries_sources_and_build_description(fmus, tmp_path):
     with zipfile.ZipFile(fmus[1]) as z:
         names = set(z.namelist())
         z.extractall(tmp_path / "fmu")
-    for f in ("model.c", "fmi2.c", "start_values.c", "eigen_sygv.cpp", "model.h",
+    for f in ("model.c", "fmi2.c", "start_values.c", "tb_fmi2.c", "eigen_sygv.cpp", "model.h",
               "bridge_vars.h", "fmi2Functions.h", "buildDescription.xml", "Eigen/Eigenvalues",
               "Eigen/COPYING"):
         assert f"sources/{f}" in names, f
     configs = read_build_description(str(fmus[1]), validate=True)
     assert configs[0].modelIdentifier == "BridgeNative"
-    assert configs[0].sourceFileSets[0].sourceFiles == ["model.c", "start_values.c", "fmi2.c",
-                                                        "eigen_sygv.cpp"]
+    assert configs[0].sourceFileSets[0].sourceFiles == ["model.c", "start_values.c", "tb_fmi2.c",
+                                                        "fmi2.c", "eigen_sygv.cpp"]
     binary = tmp_path / "fmu" / "binaries" / "linux64" / "BridgeNative.so"
     binary.unlink()
     (tmp_path / "build").mkdir()
@@ -222,7 +222,7 @@ def test_sources_compile_without_warnings(fmus, tmp_path):
         z.extractall(tmp_path)
     src = tmp_path / "sources"
     for command in ([cc, "-std=c99", *[str(src / f) for f in ("model.c", "start_values.c",
-                                                               "fmi2.c")]],
+                                                               "tb_fmi2.c", "fmi2.c")]],
                     [cxx, "-std=c++11", str(src / "eigen_sygv.cpp")]):
         out = subprocess.run([*command, "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                               "-fsyntax-only", "-I", str(src)], capture_output=True, text=True)

@@ -174,8 +174,8 @@ def test_interface_is_the_pythonfmu3_fmus(built, native, python):
 
 
 @pytest.mark.parametrize("name, sources", [
-    ("VehicleNative.fmu", ["model.c", "fmi3.c"]),
-    ("BridgeNative.fmu", ["model.c", "start_values.c", "fmi3.c", "eigen_sygv.cpp"])])
+    ("VehicleNative.fmu", ["model.c", "start_values.c", "tb_fmi2.c", "fmi3.c"]),
+    ("BridgeNative.fmu", ["model.c", "start_values.c", "tb_fmi2.c", "fmi3.c", "eigen_sygv.cpp"])])
 def test_build_description_and_rebuild_from_sources(built, name, sources, tmp_path):
     """buildDescription.xml is valid against FMI 3.0's schema, lists the compiled files, and
     FMPy's source-FMU build rebuilds the binary from sources/ alone."""

@@ -180,14 +180,16 @@ def test_fmu_carries_sources_and_rebuilds(fmus, tmp_path):
         names = set(z.namelist())
         z.extractall(tmp_path / "fmu")
     for f in ("model.c", "fmi2.c", "model.h", "vehicle_vars.h", "fmi2Functions.h",
-              "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
+              "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "tb_fmi2.c", "tb_fmi2.h",
+              "tb_fmi2_calls.h", "start_values.c", "start_values.h"):
         assert f"sources/{f}" in names, f
     assert "sources/buildDescription.xml" not in names
     for f in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         assert (tmp_path / "fmu" / "sources" / f).read_bytes() == (FMI_HEADER_DIR / f).read_bytes()
     configs = read_model_description(str(fmus[1])).buildConfigurations
     assert configs[0].modelIdentifier == "VehicleNative"
-    assert configs[0].sourceFileSets[0].sourceFiles == ["model.c", "fmi2.c"]
+    assert configs[0].sourceFileSets[0].sourceFiles == ["model.c", "start_values.c", "tb_fmi2.c",
+                                                        "fmi2.c"]
     binary = tmp_path / "fmu" / "binaries" / "linux64" / "VehicleNative.so"
     binary.unlink()
     (tmp_path / "build").mkdir()
@@ -238,8 +240,9 @@ def test_sources_compile_without_warnings(fmus, tmp_path):
         z.extractall(tmp_path)
     src = tmp_path / "sources"
     out = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-                          "-fsyntax-only", "-I", str(src), str(src / "model.c"),
-                          str(src / "fmi2.c")], capture_output=True, text=True)
+                          "-fsyntax-only", "-I", str(src),
+                          *[str(src / f) for f in ("model.c", "start_values.c", "tb_fmi2.c",
+                                                   "fmi2.c")]], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
 
 

@@ -19,25 +19,26 @@
  *   or a fixed parameter after initialization, a bad parameter or a bad step returns fmi2Error and
  *   logs a message naming the variable. Nothing here aborts the host;
  * - fmi2Instantiate takes parameter start values from <resources>/start_values.json when the FMU
- *   carries one (start_values.c); fmi2Reset returns to them.
+ *   carries one; fmi2Reset returns to them;
+ * - the live instances are registered: a call on a freed or foreign instance, or a second
+ *   fmi2FreeInstance, returns fmi2Error (or nothing) instead of touching freed memory.
+ *
+ * What both native FMUs do alike (the registry, logging, fmi2Instantiate's checks, the start
+ * values file, the checks of every get, set and step, serialized states, and the FMI functions
+ * that are the same in both) is the shared layer of tb_fmi2.h, tb_fmi2.c and tb_fmi2_calls.h.
  */
 #include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "bridge_vars.h"
 #include "fmi2Functions.h"
 #include "model.h"
-#include "start_values.h"
+#include "tb_fmi2.h"
 
 #define H_DEFAULT 1e-3
-#define TIME_REL_TOL 1e-9
 #define STATE_MAGIC 0x54424252494e3031ULL /* "TBBRIN01" */
-#define PATH_BYTES 4096
 
-enum { KIND_PARAMETER = 0, KIND_INPUT = 1, KIND_OUTPUT = 2 };
 enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED, PHASE_ERROR };
 static const char *const PHASE_NAME[] = {"instantiated", "initialization", "stepping",
                                          "terminated", "error"};
@@ -51,18 +52,17 @@ typedef struct {
 } Head;
 
 typedef struct {
+    TbHost host;
     Head d;
     BridgeModel model;
     int model_valid;
     double start[TB_N_VARS]; /* the model description's start values, then start_values.json */
-    unsigned char is_parameter[TB_N_VARS];
     double motion[9 * TB_N_CONTACTS];
     double x[TB_N_CONTACTS], load[5][TB_N_CONTACTS];
-    fmi2CallbackFunctions cb;
-    char *name;
-    int logging_on;
-    char message[1024];
 } Instance;
+
+static const TbTable TABLE = {TB_N_VARS, TB_VAR_NAMES, TB_VAR_KIND, TB_VAR_INTEGER};
+
 
 /* A saved state: the head and n_state doubles of the bridge's state. */
 typedef struct {
@@ -72,36 +72,14 @@ typedef struct {
     double state[1];
 } Saved;
 
-/* ---- logging and status ------------------------------------------------------------------- */
-
-static void log_message(Instance *inst, fmi2Status status, const char *category, const char *fmt,
-                        ...) {
-    va_list ap;
-    if (!inst || !inst->cb.logger) return;
-    if (status == fmi2OK && !inst->logging_on) return;
-    va_start(ap, fmt);
-    vsnprintf(inst->message, sizeof(inst->message), fmt, ap);
-    va_end(ap);
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name ? inst->name : "", status, category,
-                    inst->message);
-}
-
-static fmi2Status error(Instance *inst, const char *fmt, ...) {
-    char text[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof(text), fmt, ap);
-    va_end(ap);
-    log_message(inst, fmi2Error, "logStatusError", "%s", text);
-    return fmi2Error;
-}
+/* ---- status ------------------------------------------------------------------------------ */
 
 /* fmi2Error unless the instance is in one of the phases of the mask (Lifecycle.require). */
 static int refused(Instance *inst, const char *call, unsigned mask) {
     if (mask & (1u << inst->d.phase)) return 0;
-    error(inst, "%s is not allowed in the %s state%s", call, PHASE_NAME[inst->d.phase],
-          inst->d.phase == PHASE_ERROR
-              ? "; after an error only fmi2Reset, fmi2SetFMUstate or fmi2FreeInstance" : "");
+    tb_error(&inst->host, "%s is not allowed in the %s state%s", call, PHASE_NAME[inst->d.phase],
+             inst->d.phase == PHASE_ERROR
+                 ? "; after an error only fmi2Reset, fmi2SetFMUstate or fmi2FreeInstance" : "");
     return 1;
 }
 #define IN(phase) (1u << (phase))
@@ -147,83 +125,42 @@ static void restart_data(Instance *inst) {
     inst->d.phase = PHASE_INSTANTIATED;
 }
 
-#define CHECK_INSTANCE(c)                         \
-    Instance *inst = (Instance *)(c);             \
-    if (!inst) return fmi2Error
+/* A call on an instance this library did not create, or has freed, returns fmi2Error (its logger
+ * went with it: nothing can be logged). */
+#define CHECK_INSTANCE(c) TB_CHECK_INSTANCE(Instance, c)
 
-/* ---- common functions --------------------------------------------------------------------- */
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
-    CHECK_INSTANCE(c);
-    (void)nCategories;
-    (void)categories;
-    inst->logging_on = loggingOn ? 1 : 0;
-    return fmi2OK;
+/* Parameters may be set until fmi2ExitInitializationMode (RealTable.set's allow_parameters). */
+static int parameters_settable(const Instance *inst) {
+    return inst->d.phase == PHASE_INSTANTIATED || inst->d.phase == PHASE_INIT;
 }
+
+#include "tb_fmi2_calls.h"
+
+/* ---- life cycle --------------------------------------------------------------------------- */
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
     Instance *inst;
-    char path[PATH_BYTES], text[PATH_BYTES + 256];
-    int i, found;
     (void)visible;
-    if (!functions || !functions->logger) return NULL;
-    if (fmuType != fmi2CoSimulation) {
-        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
-                          fmi2Error, "logStatusError",
-                          "this FMU supports co-simulation only (fmuType must be fmi2CoSimulation)");
-        return NULL;
-    }
-    if (!fmuGUID || strcmp(fmuGUID, TB_MODEL_GUID) != 0) {
-        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
-                          fmi2Error, "logStatusError",
-                          "fmuGUID does not match the GUID of this binary (" TB_MODEL_GUID ")");
-        return NULL;
-    }
-    inst = (Instance *)calloc(1, sizeof(Instance));
+    inst = (Instance *)tb_instance_new(sizeof(Instance), instanceName, fmuType, fmuGUID,
+                                       TB_MODEL_GUID, functions, loggingOn);
     if (!inst) return NULL;
-    inst->cb = *functions;
-    inst->logging_on = loggingOn ? 1 : 0;
-    if (instanceName) {
-        inst->name = (char *)malloc(strlen(instanceName) + 1);
-        if (!inst->name) {
-            free(inst);
-            return NULL;
-        }
-        strcpy(inst->name, instanceName);
-    }
     memcpy(inst->start, TB_VAR_START, sizeof(inst->start));
-    for (i = 0; i < TB_N_VARS; i++) inst->is_parameter[i] = TB_VAR_KIND[i] == KIND_PARAMETER;
-    found = tb_read_start_values(fmuResourceLocation, TB_N_VARS, TB_VAR_NAMES, inst->is_parameter,
-                                 inst->start, path, sizeof(path), text, sizeof(text));
-    if (found == TB_START_VALUES_ERROR) {
-        error(inst, "%s", text);
-        free(inst->name);
-        free(inst);
+    if (tb_instance_start_values(&inst->host, fmuResourceLocation, &TABLE, inst->start) < 0) {
+        tb_instance_free(inst);
         return NULL;
     }
-    if (found == TB_START_VALUES_NOT_LOCAL)
-        log_message(inst, fmi2Warning, "logStatusWarning", "%s", text);
-    if (found == TB_START_VALUES_APPLIED)
-        log_message(inst, fmi2OK, "logAll", "parameter start values read from %s", path);
     restart_data(inst);
-    log_message(inst, fmi2OK, "logAll", "instantiated (native C bridge)");
-    return inst;
+    return tb_instance_open(inst, "native C bridge");
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    if (!inst) return;
+    if (!tb_live_find(TB_LIVE_FMI2, inst, 1)) return; /* NULL, never created here, or freed */
     if (inst->model_valid) bridge_free(&inst->model);
-    free(inst->name);
-    free(inst);
+    tb_instance_free(inst);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
@@ -235,7 +172,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)stopTimeDefined;
     (void)stopTime;
     if (refused(inst, "fmi2SetupExperiment", IN(PHASE_INSTANTIATED))) return fmi2Error;
-    if (!isfinite(startTime)) return error(inst, "startTime must be finite, got %g s", startTime);
+    if (!isfinite(startTime))
+        return tb_error(&inst->host, "startTime must be finite, got %g s", startTime);
     inst->d.time = startTime;
     return fmi2OK;
 }
@@ -255,15 +193,15 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     read_params(inst, &p);
     if (bridge_init(&inst->model, &p, TB_N_CONTACTS, H_DEFAULT, text, sizeof(text))) {
         inst->d.phase = PHASE_ERROR;
-        return error(inst, "%s", text);
+        return tb_error(&inst->host, "%s", text);
     }
     inst->model_valid = 1;
     inst->d.phase = PHASE_STEP;
     if (inst->model.n_spans < TB_N_SPANS_MONITORED)
-        log_message(inst, fmi2OK, "logAll", "n_spans=%d < %d monitored spans: span[%d..%d].mid.* "
+        tb_log(&inst->host, fmi2OK, "logAll", "n_spans=%d < %d monitored spans: span[%d..%d].mid.* "
                     "stay 0", inst->model.n_spans, TB_N_SPANS_MONITORED, inst->model.n_spans + 1,
                     TB_N_SPANS_MONITORED);
-    log_message(inst, fmi2OK, "logAll", "bridge: %d spans, %d coordinates per span (%s), "
+    tb_log(&inst->host, fmi2OK, "logAll", "bridge: %d spans, %d coordinates per span (%s), "
                 "alpha=%.4g 1/s, beta=%.4g s", inst->model.n_spans, inst->model.n,
                 inst->model.n_modes > 0 ? "modes" : "full FE", inst->model.alpha, inst->model.beta);
     place_contacts(inst);
@@ -286,50 +224,12 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- values ------------------------------------------------------------------------------- */
 
-/* 0 if every reference exists and is of the type (integer or not); else fmi2Error logged. */
-static int bad_references(Instance *inst, const fmi2ValueReference vr[], size_t nvr, int integer) {
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] >= TB_N_VARS) {
-            error(inst, "value reference %u does not exist (0..%d)", (unsigned)vr[i], TB_N_VARS - 1);
-            return 1;
-        }
-        if (TB_VAR_INTEGER[vr[i]] != integer) {
-            const char *other = integer ? "Real" : "Integer";
-            error(inst, "%s is %s %s variable, not %s (value reference %u)", TB_VAR_NAMES[vr[i]],
-                  integer ? "a" : "an", other, integer ? "Integer" : "Real", (unsigned)vr[i]);
-            return 1;
-        }
-    }
-    return 0;
-}
-
-/* 0 if every reference may be set now; else fmi2Error logged (RealTable._settable_indices). */
-static int not_settable(Instance *inst, const fmi2ValueReference vr[], size_t nvr) {
-    const int parameters = inst->d.phase == PHASE_INSTANTIATED || inst->d.phase == PHASE_INIT;
-    size_t i;
-    for (i = 0; i < nvr; i++)
-        if (TB_VAR_KIND[vr[i]] == KIND_OUTPUT) {
-            error(inst, "%s is an output and cannot be set", TB_VAR_NAMES[vr[i]]);
-            return 1;
-        }
-    if (!parameters)
-        for (i = 0; i < nvr; i++)
-            if (TB_VAR_KIND[vr[i]] == KIND_PARAMETER) {
-                error(inst, "%s is a fixed parameter and cannot be set after initialization",
-                      TB_VAR_NAMES[vr[i]]);
-                return 1;
-            }
-    return 0;
-}
-
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
     size_t i;
     CHECK_INSTANCE(c);
     if (nvr == 0) return fmi2OK;
-    if (!vr || !value) return error(inst, "fmi2GetReal: vr and value must not be NULL");
-    if (bad_references(inst, vr, nvr, 0)) return fmi2Error;
+    if (tb_refused_get(&inst->host, &TABLE, "fmi2GetReal", vr, nvr, value, 0)) return fmi2Error;
     if (inst->d.dirty && inst->model_valid) place_contacts(inst);
     for (i = 0; i < nvr; i++) value[i] = inst->d.r[vr[i]];
     return fmi2OK;
@@ -340,73 +240,14 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     size_t i;
     CHECK_INSTANCE(c);
     if (nvr == 0) return fmi2OK;
-    if (!vr || !value) return error(inst, "fmi2SetReal: vr and value must not be NULL");
-    if (bad_references(inst, vr, nvr, 0) || not_settable(inst, vr, nvr)) return fmi2Error;
-    for (i = 0; i < nvr; i++) /* a refused call changes nothing */
-        if (!isfinite(value[i]))
-            return error(inst, "%s must be finite, got %g", TB_VAR_NAMES[vr[i]], value[i]);
+    if (tb_refused_set(&inst->host, &TABLE, "fmi2SetReal", vr, nvr, value, 0,
+                       parameters_settable(inst)))
+        return fmi2Error;
     for (i = 0; i < nvr; i++) {
         inst->d.r[vr[i]] = value[i];
         if (TB_VAR_IS_X[vr[i]]) inst->d.dirty = 1;
     }
     return fmi2OK;
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
-    size_t i;
-    CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (!vr || !value) return error(inst, "fmi2GetInteger: vr and value must not be NULL");
-    if (bad_references(inst, vr, nvr, 1)) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)inst->d.r[vr[i]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    size_t i;
-    CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (!vr || !value) return error(inst, "fmi2SetInteger: vr and value must not be NULL");
-    if (bad_references(inst, vr, nvr, 1) || not_settable(inst, vr, nvr)) return fmi2Error;
-    for (i = 0; i < nvr; i++) inst->d.r[vr[i]] = (double)value[i];
-    return fmi2OK;
-}
-
-static fmi2Status no_such_type(Instance *inst, const char *kind, size_t nvr,
-                               const fmi2ValueReference vr[]) {
-    if (nvr == 0) return fmi2OK;
-    return error(inst, "this FMU has no %s variables (value reference %u)", kind,
-                 vr ? (unsigned)vr[0] : 0u);
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
-    CHECK_INSTANCE(c);
-    (void)value;
-    return no_such_type(inst, "Boolean", nvr, vr);
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
-    CHECK_INSTANCE(c);
-    (void)value;
-    return no_such_type(inst, "String", nvr, vr);
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    CHECK_INSTANCE(c);
-    (void)value;
-    return no_such_type(inst, "Boolean", nvr, vr);
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
-    CHECK_INSTANCE(c);
-    (void)value;
-    return no_such_type(inst, "String", nvr, vr);
 }
 
 /* ---- state -------------------------------------------------------------------------------- */
@@ -417,14 +258,14 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Saved *copy;
     int n_state;
     CHECK_INSTANCE(c);
-    if (!FMUstate) return error(inst, "fmi2GetFMUstate: FMUstate must not be NULL");
+    if (!FMUstate) return tb_error(&inst->host, "fmi2GetFMUstate: FMUstate must not be NULL");
     n_state = inst->model_valid ? 3 * inst->model.n_dof : 0;
     if (*FMUstate && ((Saved *)*FMUstate)->n_state != n_state) {
         free(*FMUstate);
         *FMUstate = NULL;
     }
     copy = (Saved *)(*FMUstate ? *FMUstate : malloc(saved_size(n_state)));
-    if (!copy) return error(inst, "fmi2GetFMUstate: out of memory");
+    if (!copy) return tb_error(&inst->host, "fmi2GetFMUstate: out of memory");
     copy->d = inst->d;
     copy->model_valid = inst->model_valid;
     copy->n_state = n_state;
@@ -436,9 +277,10 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     const Saved *s = (const Saved *)FMUstate;
     CHECK_INSTANCE(c);
-    if (!s) return error(inst, "fmi2SetFMUstate: FMUstate must not be NULL");
+    if (!s) return tb_error(&inst->host, "fmi2SetFMUstate: FMUstate must not be NULL");
     if (s->model_valid && (!inst->model_valid || s->n_state != 3 * inst->model.n_dof))
-        return error(inst, "fmi2SetFMUstate: the state belongs to an initialized bridge of %d "
+        return tb_error(&inst->host,
+                        "fmi2SetFMUstate: the state belongs to an initialized bridge of %d "
                      "coordinates, this instance has %d", s->n_state / 3,
                      inst->model_valid ? inst->model.n_dof : 0);
     inst->d = s->d;
@@ -457,90 +299,47 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     return fmi2OK;
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    CHECK_INSTANCE(c);
-    if (!FMUstate) return fmi2OK;
-    free(*FMUstate);
-    *FMUstate = NULL;
-    return fmi2OK;
-}
-
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     CHECK_INSTANCE(c);
-    if (!FMUstate || !size) return error(inst, "fmi2SerializedFMUstateSize: NULL argument");
-    *size = 2 * sizeof(unsigned long long) + saved_size(((Saved *)FMUstate)->n_state);
+    if (!FMUstate || !size)
+        return tb_error(&inst->host, "fmi2SerializedFMUstateSize: NULL argument");
+    *size = tb_state_serialized_size(saved_size(((Saved *)FMUstate)->n_state));
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size) {
     const Saved *s = (const Saved *)FMUstate;
-    unsigned long long header[2];
     CHECK_INSTANCE(c);
-    if (!s || !serializedState) return error(inst, "fmi2SerializeFMUstate: NULL argument");
-    header[0] = STATE_MAGIC;
-    header[1] = saved_size(s->n_state);
-    if (size < sizeof(header) + header[1])
-        return error(inst, "fmi2SerializeFMUstate: size %lu is too small (need %lu)",
-                     (unsigned long)size, (unsigned long)(sizeof(header) + header[1]));
-    memcpy(serializedState, header, sizeof(header));
-    memcpy(serializedState + sizeof(header), s, (size_t)header[1]);
-    return fmi2OK;
+    if (!s || !serializedState)
+        return tb_error(&inst->host, "fmi2SerializeFMUstate: NULL argument");
+    return tb_state_serialize(&inst->host, STATE_MAGIC, s, saved_size(s->n_state),
+                              serializedState, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    unsigned long long header[2];
     Saved probe;
     Saved *copy;
+    size_t payload;
     CHECK_INSTANCE(c);
     if (!serializedState || !FMUstate)
-        return error(inst, "fmi2DeSerializeFMUstate: NULL argument");
-    if (size < sizeof(header) + sizeof(Saved))
-        return error(inst, "fmi2DeSerializeFMUstate: size %lu is not a state of this FMU",
-                     (unsigned long)size);
-    memcpy(header, serializedState, sizeof(header));
-    memcpy(&probe, serializedState + sizeof(header), sizeof(Saved));
-    if (header[0] != STATE_MAGIC || probe.n_state < 0 || probe.n_state > (1 << 26) ||
-        header[1] != saved_size(probe.n_state) || size != sizeof(header) + header[1])
-        return error(inst, "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU");
+        return tb_error(&inst->host, "fmi2DeSerializeFMUstate: NULL argument");
+    payload = tb_state_payload(&inst->host, STATE_MAGIC, serializedState, size, sizeof(Saved));
+    if (!payload) return fmi2Error;
+    memcpy(&probe, serializedState + TB_STATE_HEADER, sizeof(Saved));
+    if (probe.n_state < 0 || probe.n_state > (1 << 26) || payload != saved_size(probe.n_state))
+        return tb_error(&inst->host, "fmi2DeSerializeFMUstate: the bytes are not a state of this "
+                        "FMU");
     if (*FMUstate) free(*FMUstate);
-    copy = (Saved *)malloc((size_t)header[1]);
-    if (!copy) return error(inst, "fmi2DeSerializeFMUstate: out of memory");
-    memcpy(copy, serializedState + sizeof(header), (size_t)header[1]);
+    copy = (Saved *)malloc(payload);
+    if (!copy) return tb_error(&inst->host, "fmi2DeSerializeFMUstate: out of memory");
+    memcpy(copy, serializedState + TB_STATE_HEADER, payload);
     *FMUstate = copy;
     return fmi2OK;
 }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
-                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                        size_t nKnown, const fmi2Real dvKnown[],
-                                        fmi2Real dvUnknown[]) {
-    CHECK_INSTANCE(c);
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown;
-    (void)dvUnknown;
-    return error(inst, "fmi2GetDirectionalDerivative is not provided "
-                 "(providesDirectionalDerivative is false)");
-}
-
 /* ---- co-simulation ------------------------------------------------------------------------ */
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
-    CHECK_INSTANCE(c);
-    (void)vr; (void)order; (void)value;
-    if (nvr == 0) return fmi2OK;
-    return error(inst, "fmi2SetRealInputDerivatives: the FMU does not interpolate inputs "
-                 "(canInterpolateInputs is false)");
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                        size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
-    CHECK_INSTANCE(c);
-    (void)vr; (void)order; (void)value;
-    if (nvr == 0) return fmi2OK;
-    return error(inst, "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder is 0");
-}
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
@@ -550,17 +349,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     CHECK_INSTANCE(c);
     (void)noSetFMUStatePriorToCurrentPoint;
     if (refused(inst, "fmi2DoStep", IN(PHASE_STEP))) return fmi2Error;
-    if (!(isfinite(h) && h > 0.0))
-        return error(inst, "communicationStepSize must be positive and finite, got %g s", h);
-    if (!(fabs(t - inst->d.time) <= TIME_REL_TOL * fmax(1.0, fabs(inst->d.time))))
-        return error(inst, "currentCommunicationPoint %.17g s is not the FMU's time %.17g s "
-                     "(FMI 2.0 4.2.2: it must equal the end of the previous step)", t, inst->d.time);
+    if (tb_refused_step(&inst->host, t, h, inst->d.time)) return fmi2Error;
     if (h != inst->model.h) {
         if (bridge_set_step_size(&inst->model, h, text, sizeof(text))) {
             inst->d.phase = PHASE_ERROR;
-            return error(inst, "%s", text);
+            return tb_error(&inst->host, "%s", text);
         }
-        log_message(inst, fmi2OK, "logAll", "Newmark constants rebuilt for h = %g s", h);
+        tb_log(&inst->host, fmi2OK, "logAll", "Newmark constants rebuilt for h = %g s", h);
     }
     if (inst->d.dirty) {
         int c2;
@@ -572,7 +367,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (bridge_step(&inst->model, inst->load[0], inst->load[1], inst->load[2], inst->load[3],
                     inst->load[4], text, sizeof(text))) {
         inst->d.phase = PHASE_ERROR;
-        return error(inst, "%s", text);
+        return tb_error(&inst->host, "%s", text);
     }
     bridge_contact_motion(&inst->model, inst->motion);
     for (q = 0; q < 9; q++)
@@ -584,40 +379,3 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     return fmi2OK;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) {
-    CHECK_INSTANCE(c);
-    return error(inst, "fmi2CancelStep: fmi2DoStep never returns fmi2Pending here");
-}
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    CHECK_INSTANCE(c);
-    (void)s; (void)value;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    CHECK_INSTANCE(c);
-    (void)s; (void)value;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    CHECK_INSTANCE(c);
-    (void)s; (void)value;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    CHECK_INSTANCE(c);
-    if (s == fmi2Terminated && value) {
-        *value = fmi2False;
-        return fmi2OK;
-    }
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    CHECK_INSTANCE(c);
-    (void)s; (void)value;
-    return fmi2Discard;
-}

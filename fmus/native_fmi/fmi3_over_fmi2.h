@@ -20,22 +20,24 @@
  *     mode, clocks and the other variable types return fmi3Error with a message (recoverable:
  *     the instance stays usable), never fmi3Fatal.
  *
- *   - the live FMI 3.0 instances are registered here: a call on a freed or foreign instance, or
- *     a second fmi3FreeInstance, returns fmi3Error (or nothing) without touching memory.
+ *   - the live FMI 3.0 instances are registered (in the shared registry of tb_fmi2.c): a call on
+ *     a freed or foreign instance, or a second fmi3FreeInstance, returns fmi3Error (or nothing)
+ *     without touching memory.
  *
- * Needs from the includer: the FMI 2.0 Instance type (with fields cb and d.time), TB3_N_VARS (size of the FMI 2.0 table), TB3_NAME(i) (name of value reference i), TB3_IS_INT(i)
+ * Needs from the includer: the FMI 2.0 Instance type (with fields host, a TbHost, and d.time),
+ * TB3_N_VARS (size of the FMI 2.0 table), TB3_NAME(i) (name of value reference i), TB3_IS_INT(i)
  * (1 for an Int32 variable) and TB3_WHAT (the FMU in words, for messages).
  */
 #ifndef TB_FMI3_OVER_FMI2_H
 #define TB_FMI3_OVER_FMI2_H
 
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
 #include "fmi3Functions.h"
 
-#ifdef _WIN32
-#include <windows.h>
-#else
-#include <pthread.h>
-#endif
 
 #define TB3_VR_TIME ((fmi3ValueReference)TB3_N_VARS)
 
@@ -99,59 +101,14 @@ static void tb3_logger(fmi2ComponentEnvironment environment, fmi2String instance
     e->log(e->env, (fmi3Status)status, category, text);
 }
 
-/* ---- live instances ---------------------------------------------------------------------------- */
+/* ---- live instances ---------------------------------------------------------------------- */
 
-#ifdef _WIN32
-static SRWLOCK tb3_lock = SRWLOCK_INIT;
-#define TB3_LOCK() AcquireSRWLockExclusive(&tb3_lock)
-#define TB3_UNLOCK() ReleaseSRWLockExclusive(&tb3_lock)
-#else
-static pthread_mutex_t tb3_lock = PTHREAD_MUTEX_INITIALIZER;
-#define TB3_LOCK() pthread_mutex_lock(&tb3_lock)
-#define TB3_UNLOCK() pthread_mutex_unlock(&tb3_lock)
-#endif
-static void **tb3_live;
-static size_t tb3_used, tb3_size;
-
-static int tb3_add(void *p) {
-    int ok = 0;
-    TB3_LOCK();
-    if (tb3_used == tb3_size) {
-        size_t size = tb3_size ? 2 * tb3_size : 16;
-        void **grown = (void **)realloc(tb3_live, size * sizeof(*grown));
-        if (grown) {
-            tb3_live = grown;
-            tb3_size = size;
-        }
-    }
-    if (tb3_used < tb3_size) {
-        tb3_live[tb3_used++] = p;
-        ok = 1;
-    }
-    TB3_UNLOCK();
-    return ok;
-}
-
-/* 1 if p is a live instance; with `remove`, unregister it. */
-static int tb3_find(const void *p, int remove) {
-    size_t i;
-    int found = 0;
-    if (!p) return 0;
-    TB3_LOCK();
-    for (i = 0; i < tb3_used; i++) {
-        if (tb3_live[i] == p) {
-            if (remove) tb3_live[i] = tb3_live[--tb3_used];
-            found = 1;
-            break;
-        }
-    }
-    TB3_UNLOCK();
-    return found;
-}
+/* The FMI 3.0 instances are registered in the shared registry's FMI 3.0 set (tb_fmi2.c): the same
+   pointers as the FMI 2.0 components under them, which are also in its FMI 2.0 set. */
 
 /* The live instance behind `instance`, or NULL (NULL, freed or foreign). */
 static Instance *tb3_instance(fmi3Instance instance) {
-    return tb3_find(instance, 0) ? (Instance *)instance : NULL;
+    return tb_live_find(TB_LIVE_FMI3, instance, 0) ? (Instance *)instance : NULL;
 }
 
 /* Return fmi3Error from the calling function unless `instance` is live. */
@@ -166,7 +123,7 @@ static fmi3Status tb3_error(fmi3Instance instance, const char *fmt, ...) {
     va_start(ap, fmt);
     vsnprintf(text, sizeof(text), fmt, ap);
     va_end(ap);
-    log_message(inst, fmi2Error, "logStatusError", "%s", text);
+    tb_log(&inst->host, fmi2Error, "logStatusError", "%s", text);
     return fmi3Error;
 }
 
@@ -282,7 +239,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     c = tb2_fmi2Instantiate(instanceName, fmi2CoSimulation, instantiationToken, uri, &cb,
                             visible ? fmi2True : fmi2False, loggingOn ? fmi2True : fmi2False);
     free(uri);
-    if (c && !tb3_add(c)) {
+    if (c && !tb_live_add(TB_LIVE_FMI3, c)) {
         tb2_fmi2FreeInstance(c);
         c = NULL;
     }
@@ -317,8 +274,8 @@ fmi3Instance fmi3InstantiateScheduledExecution(
 void fmi3FreeInstance(fmi3Instance instance) {
     Instance *inst = (Instance *)instance;
     Fmi3Env *e;
-    if (!tb3_find(inst, 1)) return; /* NULL, never created here, or freed already */
-    e = (Fmi3Env *)inst->cb.componentEnvironment;
+    if (!tb_live_find(TB_LIVE_FMI3, inst, 1)) return; /* NULL, never created here, or freed */
+    e = (Fmi3Env *)inst->host.cb.componentEnvironment;
     tb2_fmi2FreeInstance((fmi2Component)inst);
     free(e);
 }

@@ -1,7 +1,7 @@
 /*
  * Parameter start values from <fmuResourceLocation>/start_values.json (start_values.h).
  *
- * The rules of the native vehicle (fmus/vehicle/native/README.md, "Behaviour at the FMI
+ * The rules of both native FMUs (fmus/vehicle/native/README.md, "Behaviour at the FMI
  * boundary"): the resource location is decoded as FMI 2.0 says (file:///path, file:/path,
  * file://localhost/path, percent-encoding); the file, at most 64 KiB, is one flat JSON object of
  * finite numbers naming parameters. Nothing is applied unless the whole file is valid.
@@ -133,7 +133,7 @@ static const char *json_number(const char *p, double *value) {
 /* Apply the flat JSON object `text` (name -> number) to the parameters in `start`; 0, or -1 with
  * a message in `msg`. Nothing is applied unless the whole object is valid. */
 static int apply_start_values(const char *text, int n_vars, const char *const names[],
-                              const unsigned char is_parameter[], double *start, char *msg,
+                              const unsigned char kind[], double *start, char *msg,
                               size_t size) {
     double *values = (double *)malloc(sizeof(double) * (size_t)n_vars);
     unsigned char *set = (unsigned char *)calloc((size_t)n_vars, 1);
@@ -163,7 +163,7 @@ static int apply_start_values(const char *text, int n_vars, const char *const na
             }
             p = skip_ws(end);
             for (i = 0; i < n_vars && strcmp(names[i], name) != 0; i++) continue;
-            if (i == n_vars || !is_parameter[i]) {
+            if (i == n_vars || kind[i] != TB_KIND_PARAMETER) {
                 snprintf(msg, size, START_VALUES_FILE ": %s is not a parameter of this FMU", name);
                 goto done;
             }
@@ -195,7 +195,7 @@ done:
 }
 
 int tb_read_start_values(const char *location, int n_vars, const char *const names[],
-                         const unsigned char is_parameter[], double *start, char *path,
+                         const unsigned char kind[], double *start, char *path,
                          size_t path_size, char *msg, size_t size) {
     char *data;
     size_t n;
@@ -238,7 +238,7 @@ int tb_read_start_values(const char *location, int n_vars, const char *const nam
     }
     fclose(fh);
     data[n] = '\0';
-    if (apply_start_values(data, n_vars, names, is_parameter, start, msg, size)) {
+    if (apply_start_values(data, n_vars, names, kind, start, msg, size)) {
         size_t used = strlen(msg);
         snprintf(msg + used, size - used, " (%s)", path);
         free(data);
