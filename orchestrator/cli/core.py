@@ -110,6 +110,7 @@ def _cmd_export_ssp(args) -> int:
     study = study_from_args(args, {"train.speed_kmh": args.speed, "run.dt": args.dt,
                                    "engine.fmu_dir": args.fmu_dir,
                                    "engine.vehicle_fmu": args.vehicle_fmu,
+                                   "engine.bridge_fmu": args.bridge_fmu,
                                    "engine.fmi": args.fmi,
                                    "track.irregularity": "none"})
     path = export_ssp(study, args.out)
@@ -212,6 +213,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="directory with Vehicle.fmu and Bridge.fmu (default: build cache)")
     _add_vehicle_fmu_argument(p)
+    _add_bridge_fmu_argument(p)
     p.add_argument("--fmi", type=int, choices=[2, 3], default=None,
                    help="FMI version of the FMUs in the archive: 2 or 3 (FMI 3.0 Co-Simulation; "
                         "default: the study's engine.fmi)")

@@ -2,7 +2,8 @@
 
 The archive holds ``SystemStructure.ssd`` and one FMU per component: ``resources/car1.fmu`` …
 (a copy of the FMU that car runs: ``VehicleNative.fmu`` for the C vehicle, ``Vehicle.fmu`` for the
-pythonfmu one, or a user's FMU of ``[train.fmus]``) and ``resources/bridge.fmu`` (``Bridge.fmu``),
+pythonfmu one, or a user's FMU of ``[train.fmus]``) and ``resources/bridge.fmu`` (a copy of the
+bridge the study runs by ``engine.bridge_fmu``: ``BridgeNative.fmu`` or ``Bridge.fmu``),
 all of the study's ``engine.fmi`` version (FMI 3.0 components are typed ``Real``/``Integer`` in
 the SSD, SSP 1.0's types of ``Float64``/``Int32``):
 one ``Vehicle`` component per car with the study's parameters (``x0`` from the train layout,
@@ -23,8 +24,9 @@ named ``trainbridge`` in every component, values with their units, Integer param
 the start values of its model description and in ``resources/start_values.json``, because the
 bindings are not applied by every reader without an option (ecos 0.7 applies a set only when
 ``--parameterSet`` names it, and sets no start values itself). The project's FMUs read that file
-when they are instantiated: the pythonfmu vehicle and bridge, and the native C vehicle
-(``fmus/vehicle/native/fmi2.c``, also under its FMI 3.0 interface ``fmi3.c``). A user's FMU of ``[train.fmus]`` gets the same copy, but its
+when they are instantiated: the pythonfmu vehicle and bridge, and the native C vehicle and bridge
+(the layer they share, ``fmus/native_fmi``, also under their FMI 3.0 interface). A user's FMU of
+``[train.fmus]`` gets the same copy, but its
 binary need not read either: in a host that applies no parameter set it may run with its own
 defaults, so name the set (``ecos simulate --parameterSet trainbridge``) for such a system.
 Connectors carry the FMU variables' units, defined in ``ssd:Units``.
@@ -47,7 +49,7 @@ from fmus.slave_support import START_VALUES_FILE
 from ..coupling.layout import time_grid, train_layout
 from ..coupling.variables import MOTION_SUFFIXES
 from .locate import locate_fmus
-from .vehicle_fmus import vehicle_plan
+from .vehicle_fmus import bridge_choice, vehicle_plan
 
 if TYPE_CHECKING:
     from ..config.study import Study
@@ -234,6 +236,12 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
     Returns
     -------
     Path
+
+    Raises
+    ------
+    StudyError
+        ``engine.vehicle_fmu`` or ``engine.bridge_fmu`` is ``"native"`` where that FMU was not
+        built (before anything is written).
     """
     out = Path(out)
     if out.suffix != ".ssp":
@@ -242,6 +250,7 @@ def export_ssp(study: Study, out: str | Path, fmu_dir: str | Path | None = None)
     vehicle, bridge = locate_fmus(fmu_dir or study.engine.fmu_dir or None,
                                   n_contacts=layout.n_contacts, fmi=study.engine.fmi)
     plan = vehicle_plan(study, vehicle)  # engine.vehicle_fmu and [train.fmus]
+    bridge, _ = bridge_choice(study, bridge)  # engine.bridge_fmu, as the co-simulation runs
     out.parent.mkdir(parents=True, exist_ok=True)
     # written under a temporary name beside `out`, then renamed: a reader never sees a partial
     # archive, and a failure leaves the previous one in place

@@ -277,6 +277,64 @@ def test_export_ssp_with_native_vehicles_runs_in_libcosim(native_dir, tmp_path):
     assert 1.0e5 < finals["native"][0] < 2.0e5  # a wheel load of the order of the static one
 
 
+_SSP_PROBES = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
+               "car1.body.az": ("car1", "body.az"),
+               "bridge.span1.mid.az": ("bridge", "span[1].mid.az")}
+
+
+@pytest.mark.skipif(bool(bridge_build_tools_missing()),
+                    reason=f"no native bridge build tools: {bridge_build_tools_missing()}")
+@pytest.mark.parametrize("bridge", ["auto", "native", "python"])
+def test_export_ssp_packs_the_bridge_the_study_runs(native_dir, tmp_path, bridge):
+    """``--bridge-fmu`` (``engine.bridge_fmu``) picks the archive's bridge as it picks the
+    co-simulation's: BridgeNative.fmu for auto (it was built) and native, Bridge.fmu for python.
+    The archive runs in FMPy (``ssp_host.fmpy_jacobi``: no start value set by the host) and in
+    ecos (its library, no parameter set named) like the project's jacobi run of the same FMUs,
+    to 1e-9 of peak (the bound of tests/orchestrator/test_ssp.py)."""
+    from ecospy.EcosSimulation import EcosSimulation
+
+    from .ssp_host import fmpy_jacobi
+
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
+    ssp = tmp_path / "system.ssp"
+    assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(native_dir),
+                 "--bridge-fmu", bridge, "--out", str(ssp)]) == 0
+    kind = "python" if bridge == "python" else "native"
+    with zipfile.ZipFile(ssp) as z, zipfile.ZipFile(z.open("resources/bridge.fmu")) as fmu:
+        description = fmu.read("modelDescription.xml").decode()
+    identifier = "BridgeNative" if kind == "native" else "Bridge"
+    assert f'modelIdentifier="{identifier}"' in description
+    study = load_study(overrides={**SHORT, "engine.bridge_fmu": bridge})
+    engine = CosimEngine(study, fmu_dir=native_dir, coupling="jacobi")
+    try:
+        ref = engine.run(None)
+        n_steps, h = engine.grid.n_steps, engine.grid.h
+    finally:
+        engine.close()
+    assert ref.meta["bridge_fmu"] == kind
+    runs = {"FMPy": fmpy_jacobi(ssp, tmp_path / "fmpy", n_steps, h, _SSP_PROBES)}
+    if kind == "native":
+        sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
+        try:
+            sim.init()
+            ecos = {c: [sim.get_real(f"{s}::{v}")] for c, (s, v) in _SSP_PROBES.items()}
+            for _ in range(n_steps):
+                sim.step()
+                for c, (s, v) in _SSP_PROBES.items():
+                    ecos[c].append(sim.get_real(f"{s}::{v}"))
+            sim.terminate()
+        finally:
+            sim.free()
+        runs["ecos"] = ecos
+    for host, series in runs.items():
+        for channel, values in series.items():
+            mine = ref.channels[channel]
+            assert len(values) == len(mine), (host, channel)
+            err = np.abs(np.asarray(values) - mine).max() / np.abs(mine).max()
+            assert err < 1e-9, f"{host} {channel}: the archive vs jacobi differ by {err:.3g}"
+
+
 @pytest.mark.parametrize("coupling", ["jacobi", "iterative"])
 def test_other_couplings_native_vs_python_on_one_car(native_dir, coupling):
     """The one-car short study, smooth rail, 1e-9 of peak; ``iterative`` rolls the native

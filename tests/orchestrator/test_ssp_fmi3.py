@@ -22,6 +22,7 @@ from orchestrator.config.study import load_study
 from orchestrator.engines.cosim import CosimEngine
 
 from .conftest import SHORT
+from .ssp_host import fmpy_jacobi
 
 _MISSING = compiler_available() or bridge_build_tools_missing()
 pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"no native build tools: {_MISSING}")
@@ -34,7 +35,8 @@ PROBES = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     """``(ssp, jacobi result, n_steps, h)``: the one-car short study exported with ``--fmi 3``
-    from FMUs built by ``trainbridge build --native --fmi 3`` (native cars, pythonfmu3 bridge)."""
+    from FMUs built by ``trainbridge build --native --fmi 3`` (native cars and bridge: the
+    study's ``auto`` choice for both)."""
     tmp = tmp_path_factory.mktemp("ssp3")
     fmus = tmp / "fmus"
     with contextlib.redirect_stdout(io.StringIO()):
@@ -45,15 +47,16 @@ def exported(tmp_path_factory):
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(["export-ssp", "--config", str(cfg), "--fmu-dir", str(fmus), "--fmi", "3",
                      "--out", str(ssp)]) == 0
-    # the archive's bridge is the pythonfmu3 Bridge.fmu: the reference runs the same
-    study = load_study(overrides={**SHORT, "engine.fmi": 3, "engine.bridge_fmu": "python"})
+    # the archive packs the FMUs the study runs: the reference runs the same
+    study = load_study(overrides={**SHORT, "engine.fmi": 3})
     engine = CosimEngine(study, fmu_dir=fmus, coupling="jacobi")
     try:
         ref = engine.run(None)
         n_steps, h = engine.grid.n_steps, engine.grid.h
     finally:
         engine.close()
-    assert (ref.meta["fmi"], ref.meta["vehicle_fmu"]) == (3, "native")
+    assert (ref.meta["fmi"], ref.meta["vehicle_fmu"], ref.meta["bridge_fmu"]) == (3, "native",
+                                                                                "native")
     return ssp, ref, n_steps, h
 
 
@@ -80,53 +83,17 @@ def test_fmpy_reads_the_archive_and_validates_every_fmu(exported, tmp_path):
         assert validate_fmu(str(tmp_path / source)) == [], name
     car = read_model_description(str(tmp_path / "resources" / "car1.fmu"))
     assert car.coSimulation.modelIdentifier == "VehicleNative"
+    bridge = read_model_description(str(tmp_path / "resources" / "bridge.fmu"))
+    assert bridge.coSimulation.modelIdentifier == "BridgeNative"
 
 
 def test_fmpy_jacobi_over_the_archive_equals_the_jacobi_run(exported, tmp_path):
     """FMPy's FMU3Slave on the archive's two FMUs, no start value set by the host, values moved
-    along the SSD's connections after each step (zero-order hold)."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi3 import FMU3Slave
-    from fmpy.ssp.ssd import read_ssd
-
+    along the SSD's connections after each step (zero-order hold; ``ssp_host.fmpy_jacobi``)."""
     ssp, ref, n_steps, h = exported
-    with zipfile.ZipFile(ssp) as z:
-        z.extractall(tmp_path)
-    ssd = read_ssd(str(ssp))
-    slaves, vrs = {}, {}
-    for c in ssd.system.elements:
-        path = str(tmp_path / c.source)
-        md = read_model_description(path)
-        vrs[c.name] = {v.name: v.valueReference for v in md.modelVariables}
-        fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=extract(path),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=c.name)
-        fmu.instantiate()
-        fmu.enterInitializationMode(startTime=0.0)
-        fmu.exitInitializationMode()
-        slaves[c.name] = fmu
-    links = [(k.startElement, vrs[k.startElement][k.startConnector], k.endElement,
-              vrs[k.endElement][k.endConnector]) for k in ssd.system.connections]
-
-    def transfer():
-        values = [slaves[a].getFloat64([va])[0] for a, va, _, _ in links]
-        for (_, _, b, vb), value in zip(links, values):
-            slaves[b].setFloat64([vb], [value])
-
-    def probe():
-        return {ch: slaves[s].getFloat64([vrs[s][v]])[0] for ch, (s, v) in PROBES.items()}
-
-    transfer()
-    series = [probe()]
-    for n in range(n_steps):
-        for fmu in slaves.values():
-            fmu.doStep(n * h, h)
-        transfer()
-        series.append(probe())
-    for fmu in slaves.values():
-        fmu.terminate()
-        fmu.freeInstance()
+    series = fmpy_jacobi(ssp, tmp_path, n_steps, h, PROBES)
     for channel in PROBES:
-        err = _error([row[channel] for row in series], ref, channel)
+        err = _error(series[channel], ref, channel)
         assert err < 1e-9, f"{channel}: FMPy over the archive vs jacobi differ by {err:.3g}"
 
 
