@@ -5,9 +5,13 @@
  * build compiles them as static tb2_fmi2... functions).
  *
  * Needs from the includer: `Instance`, a struct whose first member `host` is a TbHost and whose
- * `d.r` is the table of values (doubles indexed by value reference), TABLE (the TbTable of it),
- * parameters_settable(inst) (1 while parameters may be set), and CHECK_INSTANCE(c), which
- * declares `inst` and returns fmi2Error unless it is live.
+ * `d.r` is the table of values (doubles indexed by value reference; Integer variables are whole
+ * numbers in it), TABLE (the TbTable of it), CHECK_INSTANCE(c), which declares `inst` and returns
+ * fmi2Error unless it is live, and the FMU's hooks of the get/set skeleton:
+ *   int parameters_settable(const Instance *)  1 while parameters may be set;
+ *   fmi2Status refresh_outputs(Instance *)     before Reals are read: recompute the outputs that
+ *                                              depend on values set since (fmi2OK, or an error);
+ *   void values_set(Instance *, vr, nvr)       after vr[0..nvr) were written.
  */
 #ifndef TB_FMI2_CALLS_H
 #define TB_FMI2_CALLS_H
@@ -25,29 +29,63 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     return fmi2OK;
 }
 
-/* ---- Integer: parameters kept in the table of doubles (the bridge's; the vehicle has none) --- */
+/* ---- values: one table of doubles indexed by value reference ----------------------------- */
+
+/* Read vr[0..nvr) into value[] (doubles, or fmi2Integer for Integer variables) after the checks
+ * and, for Reals, the FMU's refresh_outputs (outputs that depend on what was set since). */
+static fmi2Status get_values(Instance *inst, const char *call, const fmi2ValueReference vr[],
+                             size_t nvr, void *value, int integer) {
+    size_t i;
+    if (nvr == 0) return fmi2OK;
+    if (tb_refused_get(&inst->host, &TABLE, call, vr, nvr, value, integer)) return fmi2Error;
+    if (integer) {
+        for (i = 0; i < nvr; i++) ((fmi2Integer *)value)[i] = (fmi2Integer)inst->d.r[vr[i]];
+    } else {
+        fmi2Status status = refresh_outputs(inst);
+        if (status != fmi2OK) return status;
+        for (i = 0; i < nvr; i++) ((fmi2Real *)value)[i] = inst->d.r[vr[i]];
+    }
+    return fmi2OK;
+}
+
+/* Write value[] to vr[0..nvr) after the checks (a refused call changes nothing), then tell the
+ * FMU (values_set). */
+static fmi2Status set_values(Instance *inst, const char *call, const fmi2ValueReference vr[],
+                             size_t nvr, const void *value, int integer) {
+    size_t i;
+    if (nvr == 0) return fmi2OK;
+    if (tb_refused_set(&inst->host, &TABLE, call, vr, nvr, value, integer,
+                       parameters_settable(inst)))
+        return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        inst->d.r[vr[i]] = integer ? (double)((const fmi2Integer *)value)[i]
+                                   : ((const fmi2Real *)value)[i];
+    values_set(inst, vr, nvr);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    CHECK_INSTANCE(c);
+    return get_values(inst, "fmi2GetReal", vr, nvr, value, 0);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    CHECK_INSTANCE(c);
+    return set_values(inst, "fmi2SetReal", vr, nvr, value, 0);
+}
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    size_t i;
     CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (tb_refused_get(&inst->host, &TABLE, "fmi2GetInteger", vr, nvr, value, 1))
-        return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)inst->d.r[vr[i]];
-    return fmi2OK;
+    return get_values(inst, "fmi2GetInteger", vr, nvr, value, 1);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    size_t i;
     CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (tb_refused_set(&inst->host, &TABLE, "fmi2SetInteger", vr, nvr, value, 1,
-                       parameters_settable(inst)))
-        return fmi2Error;
-    for (i = 0; i < nvr; i++) inst->d.r[vr[i]] = (double)value[i];
-    return fmi2OK;
+    return set_values(inst, "fmi2SetInteger", vr, nvr, value, 1);
 }
 
 /* ---- the types neither FMU has ---------------------------------------------------------- */

@@ -129,9 +129,24 @@ static void restart_data(Instance *inst) {
  * went with it: nothing can be logged). */
 #define CHECK_INSTANCE(c) TB_CHECK_INSTANCE(Instance, c)
 
+/* ---- the hooks of the shared get/set skeleton (tb_fmi2_calls.h) ---------------------------- */
+
 /* Parameters may be set until fmi2ExitInitializationMode (RealTable.set's allow_parameters). */
 static int parameters_settable(const Instance *inst) {
     return inst->d.phase == PHASE_INSTANTIATED || inst->d.phase == PHASE_INIT;
+}
+
+/* The contact outputs depend on the contact positions (feedthrough): moved contacts are placed
+   again, with the current state, before a read. */
+static fmi2Status refresh_outputs(Instance *inst) {
+    if (inst->d.dirty && inst->model_valid) place_contacts(inst);
+    return fmi2OK;
+}
+
+static void values_set(Instance *inst, const fmi2ValueReference vr[], size_t nvr) {
+    size_t i;
+    for (i = 0; i < nvr; i++)
+        if (TB_VAR_IS_X[vr[i]]) inst->d.dirty = 1;
 }
 
 #include "tb_fmi2_calls.h"
@@ -219,34 +234,6 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 fmi2Status fmi2Reset(fmi2Component c) {
     CHECK_INSTANCE(c);
     restart_data(inst);
-    return fmi2OK;
-}
-
-/* ---- values ------------------------------------------------------------------------------- */
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[]) {
-    size_t i;
-    CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (tb_refused_get(&inst->host, &TABLE, "fmi2GetReal", vr, nvr, value, 0)) return fmi2Error;
-    if (inst->d.dirty && inst->model_valid) place_contacts(inst);
-    for (i = 0; i < nvr; i++) value[i] = inst->d.r[vr[i]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    size_t i;
-    CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (tb_refused_set(&inst->host, &TABLE, "fmi2SetReal", vr, nvr, value, 0,
-                       parameters_settable(inst)))
-        return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        inst->d.r[vr[i]] = value[i];
-        if (TB_VAR_IS_X[vr[i]]) inst->d.dirty = 1;
-    }
     return fmi2OK;
 }
 

@@ -188,8 +188,23 @@ static void restart_data(Instance *inst) {
  * went with it: nothing can be logged). */
 #define CHECK_INSTANCE(c) TB_CHECK_INSTANCE(Instance, c)
 
+/* ---- the hooks of the shared get/set skeleton (tb_fmi2_calls.h) ---------------------------- */
+
 /* Parameters may be set until fmi2ExitInitializationMode has built the car. */
 static int parameters_settable(const Instance *inst) { return !inst->d.initialized; }
+
+/* Before initialization the outputs follow what was set: the car at rest under the inputs. */
+static fmi2Status refresh_outputs(Instance *inst) {
+    if (!inst->d.stale) return fmi2OK;
+    inst->d.stale = 0;
+    return start(inst);
+}
+
+static void values_set(Instance *inst, const fmi2ValueReference vr[], size_t nvr) {
+    (void)vr;
+    (void)nvr;
+    if (!inst->d.initialized) inst->d.stale = 1;
+}
 
 #include "tb_fmi2_calls.h"
 
@@ -269,37 +284,6 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 fmi2Status fmi2Reset(fmi2Component c) {
     CHECK_INSTANCE(c);
     restart_data(inst);
-    return fmi2OK;
-}
-
-/* ---- values ------------------------------------------------------------------------------- */
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[]) {
-    size_t i;
-    CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (tb_refused_get(&inst->host, &TABLE, "fmi2GetReal", vr, nvr, value, 0)) return fmi2Error;
-    if (inst->d.stale) {
-        fmi2Status status;
-        inst->d.stale = 0;
-        status = start(inst);
-        if (status != fmi2OK) return status;
-    }
-    for (i = 0; i < nvr; i++) value[i] = inst->d.r[vr[i]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    size_t i;
-    CHECK_INSTANCE(c);
-    if (nvr == 0) return fmi2OK;
-    if (tb_refused_set(&inst->host, &TABLE, "fmi2SetReal", vr, nvr, value, 0,
-                       parameters_settable(inst)))
-        return fmi2Error;
-    for (i = 0; i < nvr; i++) inst->d.r[vr[i]] = value[i];
-    if (!inst->d.initialized) inst->d.stale = 1;
     return fmi2OK;
 }
 
