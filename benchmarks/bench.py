@@ -133,7 +133,8 @@ def cosim_us_per_step(fmu_dir=None, n_steps: int = 2000, vehicle_fmu: str = "pyt
 
         totals: dict[str, float] = defaultdict(float)
         # The FMI functions each Slave calls (Slave.set, .get, .do_step go through these
-        # attributes), so the split is by FMI call, FMU-side work included.
+        # attributes), so the split is by FMI call, FMU-side work included (the timing wrapper
+        # adds its own Python call to each: the split's FMI part is an upper bound).
         calls = (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "do_step"))
         for v in system.vehicles:
             for attr, label in calls:

@@ -185,10 +185,12 @@ class GaussSeidel(CouplingAlgorithm):
         s.read_deck_motion()
         self._predicted_vehicle_inputs(n + 1)
         s.step_vehicles(t, h)
-        s.set_bridge_loads(self._bridge_loads(n + 1))
+        loads = self.interface.loads
+        s.send_vehicle_loads(None if loads is None else loads[n + 1])
         s.step_bridge(t, h)
         # Monitors, and the deck accelerations at the step end for the wheel loads; the next step
-        # reads the whole deck motion again at its own contact positions.
+        # reads the whole deck motion again at its own contact positions (the contact outputs
+        # are a feedthrough of the positions: the two reads cannot be one).
         s.read_bridge_step_end()
         return 1
 

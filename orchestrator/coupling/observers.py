@@ -152,6 +152,29 @@ class Observer:
         """Called once after the last step."""
 
 
+def _common_base(blocks) -> tuple[np.ndarray, dict[int, int]] | None:
+    """``(flat base, {id(block): element offset})`` when every block is a C-contiguous float64
+    view into one C-contiguous array (the co-simulation keeps all its outputs in one), else
+    ``None``."""
+    root, offsets = None, {}
+    for block in blocks:
+        if id(block) in offsets:
+            continue
+        base = block
+        while isinstance(base.base, np.ndarray):
+            base = base.base
+        if not (block.flags.c_contiguous and base.flags.c_contiguous
+                and block.dtype == base.dtype == np.float64):
+            return None
+        if root is None:
+            root = base
+        elif base is not root:
+            return None
+        offsets[id(block)] = (block.__array_interface__["data"][0]
+                              - base.__array_interface__["data"][0]) // block.itemsize
+    return None if root is None else (root.reshape(-1), offsets)
+
+
 class Recorder(Observer):
     """Records channels into preallocated arrays.
 
@@ -179,14 +202,27 @@ class Recorder(Observer):
             raise KeyError(f"channels not provided by this system: {missing}")
         self.data = np.zeros((n_instants, len(self.channels)))
         self._plan = []
-        for block in sorted({board.index[c][0] for c in self.channels}):
-            rows = [j for j, c in enumerate(self.channels) if board.index[c][0] == block]
-            flat = np.array([board.index[self.channels[j]][1] for j in rows], dtype=np.intp)
-            arr = board.blocks[block]
-            self._plan.append((arr.reshape(-1), np.array(rows, dtype=np.intp), flat))
+        self._gather = None
+        shared = _common_base(board.blocks[board.index[c][0]] for c in self.channels)
+        if shared is not None:
+            # every block is a view into one array: one gather per step, straight into the row
+            base, offsets = shared
+            flat = np.array([offsets[id(board.blocks[board.index[c][0]])] + board.index[c][1]
+                             for c in self.channels], dtype=np.intp)
+            self._gather = (base, flat, list(self.data))
+        else:
+            for block in sorted({board.index[c][0] for c in self.channels}):
+                rows = [j for j, c in enumerate(self.channels) if board.index[c][0] == block]
+                flat = np.array([board.index[self.channels[j]][1] for j in rows], dtype=np.intp)
+                arr = board.blocks[block]
+                self._plan.append((arr.reshape(-1), np.array(rows, dtype=np.intp), flat))
         self.on_step(0)
 
     def on_step(self, n: int) -> None:
+        if self._gather is not None:
+            base, flat, rows = self._gather
+            np.take(base, flat, out=rows[n])
+            return
         row = self.data[n]
         for flat_block, rows, flat in self._plan:
             row[rows] = flat_block[flat]

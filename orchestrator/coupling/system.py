@@ -63,6 +63,9 @@ class CoupledSystem(Protocol):
     def set_bridge_loads(self, loads: np.ndarray, send: bool = True) -> None:
         """Loads on the bridge at the contacts, shape (3, n_wheelsets)."""
 
+    def send_vehicle_loads(self, irregularity_loads: np.ndarray | None) -> None:
+        """The vehicles' ``F*_s`` plus ``irregularity_loads`` (3, n_wheelsets) to the bridge."""
+
     def send_bridge_inputs(self) -> None:
         """Send every bridge input set without ``send``."""
 

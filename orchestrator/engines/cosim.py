@@ -152,9 +152,12 @@ class CosimSystem:
             .transpose(1, 0, 2)
         # wheel forces on the rail at the step end (Fz, Fy, Mx) by contact, see update_wheel_loads
         self.wheel_loads = self._outputs[n_veh_out + 9 * ns + n_mon:].reshape(3, nw)
-        self._loads_s = np.zeros((3, nw))
         self._acc_zyr = np.zeros((3, nw))  # buffers of update_wheel_loads
         self._tmp_zyr = np.zeros((3, nw))
+        self._tmp_zyr_by_car = self._tmp_zyr.reshape(3, nc, N_WHEELSETS)
+        self._deck_acc = self.deck_motion[6:9]  # rows ÿ, θ̈, z̈ of the deck at the contacts
+        self._br_x = self.br_in[0, :nw]
+        self._br_loads_by_car = self.br_in[1:, :nw].reshape(3, nc, N_WHEELSETS)
         self._signed_inertia = np.zeros((3, nw))  # (m, −m, −J) by contact, set by initialize
         self.board = self._make_board()
 
@@ -301,23 +304,23 @@ class CosimSystem:
         irregularity_motion : ndarray, shape (9, n_wheelsets), or None
             The irregularity rows at the step end (``WheelRailInterface.motion[n]``).
         """
-        ls = self._loads_s
-        self.vehicle_loads(out=ls)
         # rows (z̈, ÿ, θ̈) of the deck (+ irregularity) accelerations, into preallocated buffers
+        # (ndarray.take, not np.take: the same operation without the Python-level wrapper)
         acc, tmp = self._acc_zyr, self._tmp_zyr
-        np.take(self.deck_motion[6:9], _FZ_FY_MX, axis=0, out=acc)
+        self._deck_acc.take(_FZ_FY_MX, axis=0, out=acc)
         if irregularity_motion is not None:
-            np.take(irregularity_motion[6:9], _FZ_FY_MX, axis=0, out=tmp)
+            irregularity_motion[6:9].take(_FZ_FY_MX, axis=0, out=tmp)
             acc += tmp
         # rows (Fz, Fy, Mx) = (Fz_s, Fy_s, Mx_s) + (m, −m, −J) · (z̈, ÿ, θ̈); the negated products
-        # are exact, so this equals Fy_s − m ÿ and Mx_s − J θ̈ to the last bit.
+        # are exact, so this equals Fy_s − m ÿ and Mx_s − J θ̈ to the last bit. The F*_s rows
+        # are taken straight from the vehicles' output block (by car), no copy first.
         wl = self.wheel_loads
         np.multiply(acc, self._signed_inertia, out=wl)
-        np.take(ls, _FZ_FY_MX, axis=0, out=tmp)
+        self._veh_loads.take(_FZ_FY_MX, axis=0, out=self._tmp_zyr_by_car)
         wl += tmp
 
     def set_contact_positions(self, x: np.ndarray, send: bool = True) -> None:
-        self.br_in[0, :self.n_wheelsets] = x
+        self._br_x[...] = x
         if send:
             self.bridge.set(self.br_x_port)
 
@@ -325,6 +328,18 @@ class CosimSystem:
         self.br_in[1:, :self.n_wheelsets] = loads
         if send:
             self.bridge.set(self.br_load_port)
+
+    def send_vehicle_loads(self, irregularity_loads: np.ndarray | None) -> None:
+        """Hand the bridge the vehicles' ``F*_s`` plus ``irregularity_loads`` (shape (3,
+        n_wheelsets), or None): written by car straight from the vehicles' outputs into the
+        bridge's input block, then one set; the same values as ``vehicle_loads`` plus the
+        irregularity handed to ``set_bridge_loads``, without the copies between."""
+        by_car = self._br_loads_by_car
+        if irregularity_loads is None:
+            by_car[...] = self._veh_loads
+        else:
+            np.add(self._veh_loads, irregularity_loads.reshape(by_car.shape), out=by_car)
+        self.bridge.set(self.br_load_port)
 
     def send_bridge_inputs(self) -> None:
         self.bridge.set(self.br_in_port)

@@ -145,6 +145,9 @@ class Port:
             raise ValueError(f"buffer must be a C-contiguous float64 array of shape ({n},)")
         self.values = buffer
         self._ptr = buffer.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        #: The arguments of the slave's get and set calls, converted once (the per-step path
+        #: passes them to untyped function pointers: no conversion, no object per call).
+        self.call_args = slave.port_call_args(self)
 
     def check_finite(self, time: float) -> None:
         """Raise :class:`NonFiniteValueError` naming the first non-finite value of the port."""
@@ -152,6 +155,13 @@ class Port:
             i = int(np.flatnonzero(~np.isfinite(self.values))[0])
             raise NonFiniteValueError(self.slave.name, time, "fmi2GetReal",
                                       f"value is {self.values[i]}", variable=self.names[i])
+
+
+def untyped(function) -> ctypes._CFuncPtr:
+    """The C function behind an FMPy function object, as a pointer without argument types and
+    returning ``int`` (an FMI status): called with arguments already converted to ctypes
+    objects, ctypes passes them as they are, which costs about half of a typed call."""
+    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 class Slave:
@@ -190,12 +200,13 @@ class Slave:
                               modelIdentifier=archive.model_identifier,
                               instanceName=name)
         functions = self._fmu._functions
-        self._set_real = functions["fmi2SetReal"]
+        self._set_real = untyped(functions["fmi2SetReal"])
         self._set_integer = functions["fmi2SetInteger"]
-        self._get_real = functions["fmi2GetReal"]
+        self._get_real = untyped(functions["fmi2GetReal"])
         self._do_step = functions["fmi2DoStep"]
         self._fmu.instantiate(callbacks=self._callbacks)
         self.component = self._fmu.component
+        self._component_arg = ctypes.c_void_p(self.component)
         self._initialized = False
         self._states: list = []
 
@@ -235,6 +246,11 @@ class Slave:
     def port(self, names: Sequence[str], buffer: np.ndarray | None = None) -> Port:
         """A :class:`Port` over ``names`` (see there)."""
         return Port(self, names, buffer)
+
+    def port_call_args(self, port: Port) -> tuple:
+        """``fmi2GetReal``/``fmi2SetReal``'s arguments for ``port``, as ctypes objects."""
+        return (self._component_arg, ctypes.cast(port.vrs, ctypes.c_void_p),
+                ctypes.c_size_t(port.n), ctypes.cast(port._ptr, ctypes.c_void_p))
 
     def initialize(self, parameters: Mapping[str, float], start_time: float = 0.0,
                    inputs: Sequence[Port] = ()) -> None:
@@ -298,7 +314,7 @@ class Slave:
 
     def set(self, port: Port) -> None:
         """Write ``port.values`` to the FMU (one ``fmi2SetReal``)."""
-        status = self._set_real(self.component, port.vrs, port.n, port._ptr)
+        status = self._set_real(*port.call_args)
         if status:  # OK is 0: judged by _check only when it is not (the per-step path)
             self._check(status, "fmi2SetReal")
 
@@ -318,14 +334,14 @@ class Slave:
 
     def get(self, port: Port) -> None:
         """Read the FMU's values into ``port.values`` (one ``fmi2GetReal``)."""
-        status = self._get_real(self.component, port.vrs, port.n, port._ptr)
+        status = self._get_real(*port.call_args)
         if status:
             self._check(status, "fmi2GetReal")
 
     def do_step(self, t: float, h: float, rollback_possible: bool = False) -> None:
         """``fmi2DoStep`` from ``t`` over ``h``; ``self.time`` becomes the step's start time."""
         self.time = t
-        status = self._do_step(self.component, t, h, 0 if rollback_possible else 1)
+        status = self._do_step(self._component_arg, t, h, 0 if rollback_possible else 1)
         if status:
             self._check(status, "fmi2DoStep")
 
@@ -386,12 +402,13 @@ class Slave3(Slave):
         self._fmu = FMU3Slave(guid=archive.guid, unzipDirectory=str(archive.unzip_dir),
                               modelIdentifier=archive.model_identifier, instanceName=name)
         functions = self._fmu._functions
-        self._set_real = functions["fmi3SetFloat64"]
+        self._set_real = untyped(functions["fmi3SetFloat64"])
         self._set_integer = functions["fmi3SetInt32"]
-        self._get_real = functions["fmi3GetFloat64"]
+        self._get_real = untyped(functions["fmi3GetFloat64"])
         self._do_step3 = functions["fmi3DoStep"]
         self._fmu.instantiate(logMessage=self._log3)
         self.component = self._fmu.component
+        self._component_arg = ctypes.c_void_p(self.component)
         self._initialized = False
         self._states: list = []
         # doStep's output flags, allocated once
@@ -418,10 +435,15 @@ class Slave3(Slave):
         self._fmu.fmi3FreeInstance(self.component)
         self._initialized = False
 
+    def port_call_args(self, port: Port) -> tuple:
+        """``fmi3GetFloat64``/``fmi3SetFloat64``'s arguments for ``port`` (nValues = n)."""
+        return (*super().port_call_args(port), ctypes.c_size_t(port.n))
+
     def set(self, port: Port) -> None:
         """Write ``port.values`` to the FMU (one ``fmi3SetFloat64``)."""
-        self._check(self._set_real(self.component, port.vrs, port.n, port._ptr, port.n),
-                    "fmi3SetFloat64")
+        status = self._set_real(*port.call_args)
+        if status:
+            self._check(status, "fmi3SetFloat64")
 
     def set_integers(self, values: Mapping[str, float]) -> None:
         """Set Int32 variables by name (one ``fmi3SetInt32``); each value must be whole."""
@@ -440,14 +462,17 @@ class Slave3(Slave):
 
     def get(self, port: Port) -> None:
         """Read the FMU's values into ``port.values`` (one ``fmi3GetFloat64``)."""
-        self._check(self._get_real(self.component, port.vrs, port.n, port._ptr, port.n),
-                    "fmi3GetFloat64")
+        status = self._get_real(*port.call_args)
+        if status:
+            self._check(status, "fmi3GetFloat64")
 
     def do_step(self, t: float, h: float, rollback_possible: bool = False) -> None:
         """``fmi3DoStep`` from ``t`` over ``h``; ``self.time`` becomes the step's start time."""
         self.time = t
-        self._check(self._do_step3(self.component, t, h, not rollback_possible,
-                                   *self._flag_refs), "fmi3DoStep")
+        status = self._do_step3(self._component_arg, t, h, not rollback_possible,
+                                *self._flag_refs)
+        if status:
+            self._check(status, "fmi3DoStep")
 
     _STATE_CALLS = (("fmi3GetFMUState", "getFMUState"), ("fmi3SetFMUState", "setFMUState"),
                     ("fmi3FreeFMUState", "freeFMUState"))
