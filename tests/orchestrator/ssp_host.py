@@ -1,4 +1,5 @@
-"""A fixed-step SSP host written on FMPy's FMU classes, for the export tests.
+"""Fixed-step runs of an SSP archive for the export tests (a host written on FMPy's FMU classes,
+and the ecos library), and the project's own run they are compared with.
 
 It reads the archive's SSD with FMPy's reader, instantiates each component's FMU copy with
 FMPy's ``FMU2Slave`` or ``FMU3Slave`` (by the copy's FMI version), sets no start value (so the
@@ -74,3 +75,35 @@ def fmpy_jacobi(ssp: Path, workdir: Path, n_steps: int, h: float,
         for fmu in slaves.values():
             fmu.freeInstance()
     return series
+
+
+def ecos_series(ssp: Path, n_steps: int, h: float,
+                probes: dict[str, tuple[str, str]]) -> dict[str, list[float]]:
+    """Run the archive ``ssp`` in ecos (its C API, full precision, no parameter set named) for
+    ``n_steps`` steps of ``h`` seconds; each probe's series as :func:`fmpy_jacobi`'s."""
+    from ecospy.EcosSimulation import EcosSimulation
+
+    sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
+    try:
+        sim.init()
+        series = {c: [sim.get_real(f"{s}::{v}")] for c, (s, v) in probes.items()}
+        for _ in range(n_steps):
+            sim.step()
+            for c, (s, v) in probes.items():
+                series[c].append(sim.get_real(f"{s}::{v}"))
+        sim.terminate()
+    finally:
+        sim.free()
+    return series
+
+
+def jacobi_reference(study, fmu_dir: Path):
+    """``(result, n_steps, h)`` of the project's ``--coupling jacobi`` run of ``study`` on the
+    FMUs of ``fmu_dir``: the ordering of a fixed-step SSP host (zero-order hold)."""
+    from orchestrator.engines.cosim import CosimEngine
+
+    engine = CosimEngine(study, fmu_dir=fmu_dir, coupling="jacobi")
+    try:
+        return engine.run(None), engine.grid.n_steps, engine.grid.h
+    finally:
+        engine.close()

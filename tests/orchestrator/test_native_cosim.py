@@ -291,9 +291,7 @@ def test_export_ssp_packs_the_bridge_the_study_runs(native_dir, tmp_path, bridge
     The archive runs in FMPy (``ssp_host.fmpy_jacobi``: no start value set by the host) and in
     ecos (its library, no parameter set named) like the project's jacobi run of the same FMUs,
     to 1e-9 of peak (the bound of tests/orchestrator/test_ssp.py)."""
-    from ecospy.EcosSimulation import EcosSimulation
-
-    from .ssp_host import fmpy_jacobi
+    from .ssp_host import ecos_series, fmpy_jacobi, jacobi_reference
 
     cfg = tmp_path / "study.toml"
     cfg.write_text('[train]\ncars = ["trailer"]\n[run]\nrun_in = 0.0\ntail = 0.1\n')
@@ -306,27 +304,11 @@ def test_export_ssp_packs_the_bridge_the_study_runs(native_dir, tmp_path, bridge
     identifier = "BridgeNative" if kind == "native" else "Bridge"
     assert f'modelIdentifier="{identifier}"' in description
     study = load_study(overrides={**SHORT, "engine.bridge_fmu": bridge})
-    engine = CosimEngine(study, fmu_dir=native_dir, coupling="jacobi")
-    try:
-        ref = engine.run(None)
-        n_steps, h = engine.grid.n_steps, engine.grid.h
-    finally:
-        engine.close()
+    ref, n_steps, h = jacobi_reference(study, native_dir)
     assert ref.meta["bridge_fmu"] == kind
     runs = {"FMPy": fmpy_jacobi(ssp, tmp_path / "fmpy", n_steps, h, _SSP_PROBES)}
     if kind == "native":
-        sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
-        try:
-            sim.init()
-            ecos = {c: [sim.get_real(f"{s}::{v}")] for c, (s, v) in _SSP_PROBES.items()}
-            for _ in range(n_steps):
-                sim.step()
-                for c, (s, v) in _SSP_PROBES.items():
-                    ecos[c].append(sim.get_real(f"{s}::{v}"))
-            sim.terminate()
-        finally:
-            sim.free()
-        runs["ecos"] = ecos
+        runs["ecos"] = ecos_series(ssp, n_steps, h, _SSP_PROBES)
     for host, series in runs.items():
         for channel, values in series.items():
             mine = ref.channels[channel]

@@ -24,10 +24,10 @@ import pytest
 
 from fmus.native import compiler_available
 from orchestrator.cli.main import main
-from orchestrator.engines.cosim import CosimEngine
 from orchestrator.config.study import load_study
 
 from .conftest import SHORT
+from .ssp_host import ecos_series, jacobi_reference
 
 PROBES = {"bridge.span1.mid.z": ("bridge", "span[1].mid.z"),
           "car1.body.az": ("car1", "body.az"),
@@ -56,12 +56,7 @@ def exported(request, tmp_path_factory, fmu_dir):
         identifier = "VehicleNative" if kind == "native" else "Vehicle"
         assert f'modelIdentifier="{identifier}"' in car.read("modelDescription.xml").decode()
     study = load_study(overrides={**SHORT, "engine.vehicle_fmu": kind})
-    engine = CosimEngine(study, fmu_dir=fmus, coupling="jacobi")
-    try:
-        ref = engine.run(None)
-        n_steps, h = engine.grid.n_steps, engine.grid.h
-    finally:
-        engine.close()
+    ref, n_steps, h = jacobi_reference(study, fmus)
     assert ref.meta["vehicle_fmu"] == kind
     return ssp, ref, n_steps, h
 
@@ -113,21 +108,8 @@ def test_libcosim_runs_the_export_like_jacobi(exported):
 
 def test_ecos_library_runs_the_export_like_jacobi(exported):
     """ecos (through its C API, full double precision) with no parameter set named."""
-    from ecospy.EcosSimulation import EcosSimulation
-
     ssp, ref, n_steps, h = exported
-    sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
-    try:
-        sim.init()
-        series = {c: [sim.get_real(f"{s}::{v}")] for c, (s, v) in PROBES.items()}
-        for _ in range(n_steps):
-            sim.step()
-            for c, (s, v) in PROBES.items():
-                series[c].append(sim.get_real(f"{s}::{v}"))
-        sim.terminate()
-    finally:
-        sim.free()
-    for channel, values in series.items():
+    for channel, values in ecos_series(ssp, n_steps, h, PROBES).items():
         assert len(values) == len(ref.channels[channel])
         err = relative_error(channel, values, ref)
         assert err < 1e-9, f"{channel}: ecos vs jacobi differ by {err:.3g} of peak"

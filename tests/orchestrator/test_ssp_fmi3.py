@@ -19,10 +19,9 @@ from fmus.native import compiler_available
 from fmus.native_bridge import bridge_build_tools_missing
 from orchestrator.cli.main import main
 from orchestrator.config.study import load_study
-from orchestrator.engines.cosim import CosimEngine
 
 from .conftest import SHORT
-from .ssp_host import fmpy_jacobi
+from .ssp_host import ecos_series, fmpy_jacobi, jacobi_reference
 
 _MISSING = compiler_available() or bridge_build_tools_missing()
 pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"no native build tools: {_MISSING}")
@@ -49,12 +48,7 @@ def exported(tmp_path_factory):
                      "--out", str(ssp)]) == 0
     # the archive packs the FMUs the study runs: the reference runs the same
     study = load_study(overrides={**SHORT, "engine.fmi": 3})
-    engine = CosimEngine(study, fmu_dir=fmus, coupling="jacobi")
-    try:
-        ref = engine.run(None)
-        n_steps, h = engine.grid.n_steps, engine.grid.h
-    finally:
-        engine.close()
+    ref, n_steps, h = jacobi_reference(study, fmus)
     assert (ref.meta["fmi"], ref.meta["vehicle_fmu"], ref.meta["bridge_fmu"]) == (3, "native",
                                                                                 "native")
     return ssp, ref, n_steps, h
@@ -99,21 +93,8 @@ def test_fmpy_jacobi_over_the_archive_equals_the_jacobi_run(exported, tmp_path):
 
 def test_ecos_runs_the_fmi3_export_like_jacobi(exported):
     """ecos (C API, full precision, no parameter set named) runs the FMI 3.0 system."""
-    from ecospy.EcosSimulation import EcosSimulation
-
     ssp, ref, n_steps, h = exported
-    sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
-    try:
-        sim.init()
-        series = {c: [sim.get_real(f"{s}::{v}")] for c, (s, v) in PROBES.items()}
-        for _ in range(n_steps):
-            sim.step()
-            for c, (s, v) in PROBES.items():
-                series[c].append(sim.get_real(f"{s}::{v}"))
-        sim.terminate()
-    finally:
-        sim.free()
-    for channel, values in series.items():
+    for channel, values in ecos_series(ssp, n_steps, h, PROBES).items():
         err = _error(values, ref, channel)
         assert err < 1e-9, f"{channel}: ecos vs jacobi differ by {err:.3g} of peak"
 
