@@ -74,7 +74,7 @@ DEFAULT_POINTS = 300
 DEFAULT_SAMPLES = 5000
 
 #: Values of :attr:`StochasticSettings.extreme`.
-EXTREME_ESTIMATORS = ("auto", "samples", "gaussian")
+EXTREME_ESTIMATORS = ("auto", "samples", "gaussian", "control-variate")
 
 KEEP_ALL_UP_TO = 1000
 """An MCS of at most this many samples keeps every history by default."""
@@ -128,7 +128,7 @@ class StochasticSettings:
         Store the histories of the first ``keep_samples`` samples only (MCS; default: all for
         PDEM, whose GPDEE needs them; for MCS, :func:`default_keep_samples`). Moments, maxima
         and the MCS histogram always include every sample.
-    extreme : {"auto", "samples", "gaussian"}
+    extreme : {"auto", "samples", "gaussian", "control-variate"}
         Estimator of the distribution of the maximum over the passage (PDEM): ``"samples"``, the
         representative points' own maxima with their probabilities; ``"gaussian"``, the Gaussian
         closure (:func:`pdem.extremes.gaussian_closure_maxima`: maxima of ``closure_paths``
@@ -136,9 +136,14 @@ class StochasticSettings:
         covariance, the model is linear and the irregularity Gaussian); ``"auto"``: the closure
         for the random-function representation, whose points reproduce the covariance exactly,
         else the samples. Derived indices (nonlinear in the irregularity) always use their
-        samples; an MCS always uses its samples.
+        samples under the closure. ``"control-variate"`` (a Hertz-contact study, MCS or PDEM on
+        points drawn from the irregularity's distribution; the ``"auto"`` of such a study): the
+        samples' maxima corrected by those of the linearised-contact companion on the same
+        points and on ``closure_paths`` more (:mod:`orchestrator.analysis.companion`,
+        :func:`pdem.control_variate.control_variate_extreme`), every channel and index.
     closure_paths : int
-        Gaussian paths of the closure (its own sampling noise is that of an MCS of as many
+        Gaussian paths of the closure, or the linear companion's extra points under
+        ``"control-variate"`` (either's own sampling noise is at most that of an MCS of as many
         samples).
     """
 
@@ -254,7 +259,7 @@ class StochasticPlan:
         The engine's registry name; :attr:`engine_cls` its class (``runs_fmus``,
         ``supports_batch``, ``linear_in_irregularity``, ``coupling_label``).
     settings : StochasticSettings
-        With ``extreme`` resolved to ``"samples"`` or ``"gaussian"``.
+        With ``extreme`` resolved to ``"samples"``, ``"gaussian"`` or ``"control-variate"``.
     channels : tuple of str
         The stochastic channels (stored; recorded channels and derived indices).
     densities : frozenset of str
@@ -313,6 +318,11 @@ class StochasticPlan:
     def n_samples(self) -> int:
         return int(self.points.shape[0])
 
+    @property
+    def control_variate(self) -> bool:
+        """Whether the maxima are estimated with the linear companion as control variate."""
+        return self.settings.extreme == "control-variate"
+
     def closure(self, name: str) -> bool:
         """Whether the channel's maximum is estimated by the Gaussian closure."""
         return (self.method == "pdem" and self.settings.extreme == "gaussian"
@@ -324,8 +334,35 @@ class StochasticPlan:
                           n_workers)
 
 
-def _extreme_estimator(study: Study, cls: type, method: str, extreme: str) -> str:
-    """``"samples"`` or ``"gaussian"``: what :attr:`StochasticSettings.extreme` means here.
+def _control_variate_refusal(study: Study, method: str, point_set: str) -> str | None:
+    """Why the linear companion's control variate does not apply to the study, or None."""
+    if not study.contact.hertz:
+        return ("'control-variate' corrects a Hertz-contact model by its linearised companion; "
+                "this model is already linear (rigid contact): its maxima are exact from the "
+                "Gaussian closure ('gaussian', pdem) or its own samples")
+    if study.track.representation != "random-function":
+        return ("'control-variate' superposes the companion on the random-function "
+                "representation's fixed wavenumbers; set track.representation = "
+                "'random-function'")
+    if study.track.profile:
+        return ("'control-variate' needs a random irregularity only; a deterministic "
+                "track.profile is not in the companion's basis")
+    if method == "pdem" and point_set == "theta":
+        return ("'control-variate' needs points drawn from the irregularity's distribution "
+                "(mcs, or pdem with --point-set sobol or mc), not the Θ family of the "
+                "random-function points, whose maxima are not those of the process")
+    return None
+
+
+def _extreme_estimator(study: Study, cls: type, method: str, extreme: str,
+                       point_set: str = "mc") -> str:
+    """``"samples"``, ``"gaussian"`` or ``"control-variate"``: what
+    :attr:`StochasticSettings.extreme` means here.
+
+    ``auto``: the Gaussian closure for PDEM on a linear model with the random-function
+    representation; the linear companion's control variate for a Hertz-contact study on points
+    drawn from the irregularity's distribution (:mod:`orchestrator.analysis.companion`,
+    :mod:`pdem.control_variate`); the samples' own maxima otherwise.
 
     Raises
     ------
@@ -333,13 +370,15 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str) -> st
         The closure asked for where it is not exact: an MCS (its maxima are its estimate), or an
         engine whose equations are not declared linear in the irregularity for this study
         (:meth:`~orchestrator.engines.base.Engine.linear_for`, the declaration PEM relies on
-        too).
+        too); the control variate where :func:`_control_variate_refusal` gives a reason.
     """
     # a measured profile adds a deterministic part the closure's zero-mean paths do not carry
     linear = cls.linear_for(study) and not study.track.profile
+    cv_refusal = _control_variate_refusal(study, method, point_set)
     if extreme == "auto":
-        return "gaussian" if method == "pdem" and linear and \
-            study.track.representation == "random-function" else "samples"
+        if method == "pdem" and linear and study.track.representation == "random-function":
+            return "gaussian"
+        return "control-variate" if cv_refusal is None else "samples"
     if extreme == "gaussian":
         if method != "pdem":
             raise StudyError("extreme", "the Gaussian closure estimates the maximum from "
@@ -349,6 +388,8 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str) -> st
                                         f"and the {cls.name} engine does not declare it for "
                                         "this study (e.g. [contact] model = 'hertz': a wheel "
                                         "may lift, or a deterministic track.profile)")
+    if extreme == "control-variate" and cv_refusal is not None:
+        raise StudyError("extreme", cv_refusal)
     return extreme
 
 
@@ -360,8 +401,10 @@ def _statistics_key(method: str, settings: StochasticSettings) -> str:
                        "densities": None if settings.densities is None
                        else list(settings.densities),
                        # only when used, so that files written before the closure keep their key
-                       **({"extreme": "gaussian", "closure_paths": int(settings.closure_paths)}
-                          if settings.extreme == "gaussian" else {})}, sort_keys=True)
+                       **({"extreme": settings.extreme,
+                           "closure_paths": int(settings.closure_paths)}
+                          if settings.extreme in ("gaussian", "control-variate") else {})},
+                      sort_keys=True)
 
 
 def _density_channels(method: str, names: Sequence[str], settings: StochasticSettings
@@ -508,7 +551,8 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
                  samples="points" if method == "pdem" else "samples", out=out)
     points, probabilities, meta = draw()
     settings = replace(settings, extreme=_extreme_estimator(study, cls, method,
-                                                             settings.extreme))
+                                                             settings.extreme,
+                                                             meta["point_set"]))
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")

@@ -17,8 +17,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pdem.control_variate import control_variate_extreme
 from pdem.extremes import gaussian_closure_maxima, histogram_extreme_value
-from pdem.gpdee import extreme_value, shift_density, solve
+from pdem.gpdee import ExtremeValueResult, extreme_value, shift_density, solve, uniform_grid
 from pdem.study import weighted_moments
 
 from ..coupling import indices
@@ -28,7 +29,10 @@ from .plan import StochasticPlan, StochasticSettings
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["pdf_steps", "channel_statistics", "write_statistics"]
+__all__ = ["pdf_steps", "channel_statistics", "write_statistics", "CONTROL_LEVELS"]
+
+#: Quantile levels of the maximum stored by the control-variate estimator, with intervals.
+CONTROL_LEVELS = (0.5, 0.9, 0.99)
 
 
 def pdf_steps(n_steps: int, pdf_every: int) -> np.ndarray:
@@ -44,7 +48,8 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
                        settings: StochasticSettings, *, density: bool, closure: bool,
                        limits: Sequence[tuple[str, float]] | None = None,
                        moments: tuple | None = None,
-                       maxima: np.ndarray | None = None) -> tuple[dict, dict]:
+                       maxima: np.ndarray | None = None,
+                       control: tuple | None = None) -> tuple[dict, dict]:
     """Moments, GPDEE density and extreme value of one channel.
 
     Parameters
@@ -67,6 +72,10 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         computed from ``values``).
     maxima : ndarray, shape (n_samples,), optional
         ``max_t |X_q|`` of every sample (default: from ``values``).
+    control : (ndarray, ndarray, int), optional
+        Estimate the maximum with the linear companion as control variate: its maxima on the
+        samples' own points (n_samples,), on independent extra points (n_extra,), and the
+        companion's engine runs (:class:`~orchestrator.analysis.companion.LinearCompanion`).
 
     Returns
     -------
@@ -102,7 +111,26 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         maxima = indices.peak_over_passage(name, values)
     limits = channel_limits(name) if limits is None else limits
     lim = np.array([v for _, v in limits], dtype=float)
-    if closure:
+    attrs["n_runs"] = int(probabilities.size)
+    cv = None
+    if control is not None:
+        x_pairs, x_extra, n_linear = control
+        lo, hi = min(0.0, float(np.min(maxima))), max(0.0, float(np.max(maxima)))
+        grid = uniform_grid(lo, hi, settings.n_grid, settings.margin)
+        dx = float(grid[1] - grid[0])
+        cv = control_variate_extreme(maxima, x_pairs, x_extra, probabilities,
+                                     levels=CONTROL_LEVELS, limits=lim, grid=grid + 0.5 * dx)
+        ev = _control_variate_density(grid, cv.cdf)
+        stats.update({"extreme/companion_maxima": np.asarray(x_pairs),
+                      "extreme/companion_extra_maxima": np.asarray(x_extra),
+                      "extreme/quantile_levels": cv.levels, "extreme/quantiles": cv.quantiles,
+                      "extreme/quantiles_low": cv.quantiles_low,
+                      "extreme/quantiles_high": cv.quantiles_high,
+                      "extreme/exceedance_low": cv.exceedance_low,
+                      "extreme/exceedance_high": cv.exceedance_high})
+        attrs.update(estimator="control-variate", n_linear_runs=int(n_linear),
+                     closure_paths=int(np.size(x_extra)), correlation=cv.correlation)
+    elif closure:
         paths = gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
         stats["extreme/closure_maxima"] = paths
         attrs.update(estimator="gaussian-closure", closure_paths=int(settings.closure_paths))
@@ -114,7 +142,8 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
     stats.update({
         "extreme/maxima": maxima, "extreme/grid": ev.grid, "extreme/pdf": ev.pdf,
         "extreme/cdf": ev.cdf, "extreme/limits": lim,
-        "extreme/exceedance": np.array([ev.exceedance(v) for v in lim]),
+        "extreme/exceedance": (cv.exceedance if cv is not None
+                               else np.array([ev.exceedance(v) for v in lim])),
         "extreme/exceedance_samples": np.array(
             [float(probabilities @ (maxima > v)) for v in lim]),
     })
@@ -122,9 +151,37 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
     return stats, attrs
 
 
+def _control_variate_density(grid: np.ndarray, cdf: np.ndarray) -> ExtremeValueResult:
+    """The control-variate distribution of the maximum on the extreme-value grid of the other
+    estimators (:func:`pdem.gpdee.uniform_grid` over the samples' maxima, cells centred on the
+    nodes), from ``F̂`` at the cells' upper edges; the density is its differences."""
+    dx = float(grid[1] - grid[0])
+    pdf = np.diff(np.concatenate([[0.0], cdf])) / dx
+    mean = float(dx * pdf @ grid)
+    std = float(np.sqrt(max(dx * pdf @ (grid - mean) ** 2, 0.0)))
+    return ExtremeValueResult(grid=grid, pdf=pdf, cdf=cdf, mean=mean, std=std,
+                              absorbed=float(1.0 - cdf[-1]), limit=None,
+                              exceedance_probability=None)
+
+
 def _channel_task(args: tuple, kwargs: dict) -> tuple[dict, dict]:
     """:func:`channel_statistics` as one picklable pool task."""
     return channel_statistics(*args, **kwargs)
+
+
+def _companion_maxima(plan: StochasticPlan, names: Sequence[str]) -> dict:
+    """Per channel, the linear companion's maxima on the plan's points and on
+    ``closure_paths`` independent points, and its run count (the control variate's inputs)."""
+    from .companion import LinearCompanion
+
+    t0 = time.perf_counter()
+    companion = LinearCompanion(plan.study, plan.irregularity_model, names)
+    pairs = companion.maxima(plan.points)
+    extra = companion.exact_maxima(int(plan.settings.closure_paths), seed=0)
+    logger.info("linear companion: %d runs, maxima on %d + %d points, %.1f s",
+                companion.n_runs, plan.n_samples, int(plan.settings.closure_paths),
+                time.perf_counter() - t0)
+    return {n: (pairs[n], extra[n], companion.n_runs) for n in names}
 
 
 def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=None,
@@ -156,13 +213,16 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
                         attrs["gpdee_seconds"], attrs["gpdee_max_substeps"])
         node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed",
-                                                        "estimator", "closure_paths")
+                                                        "estimator", "closure_paths", "n_runs",
+                                                        "n_linear_runs", "correlation")
                                   if k in attrs},
                       "extreme/limits": {"labels": ";".join(
                           label for label, _ in plan.limits[name])}}
         if "gpdee_seconds" in attrs:
             node_attrs["pdf"] = {"gpdee_seconds": attrs["gpdee_seconds"]}
         writer.swap_statistics(name, stats, node_attrs, key)
+
+    companion = _companion_maxima(plan, names) if plan.control_variate else {}
 
     def job(name: str) -> tuple:
         density, closure = name in plan.densities, plan.closure(name)
@@ -174,7 +234,8 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
         run = running.statistics(name, times, front)
         return ((name, values, times, front, plan.probabilities, plan.settings),
                 dict(density=density, closure=closure, limits=plan.limits[name],
-                     moments=run["moments"], maxima=run["maxima"]), run.get("hist", {}))
+                     moments=run["moments"], maxima=run["maxima"],
+                     control=companion.get(name)), run.get("hist", {}))
 
     if pool is None or plan.method != "pdem" or len(names) < 2:
         for name in names:

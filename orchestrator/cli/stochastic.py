@@ -249,10 +249,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of randomised point sets (sobol, gf, mc)")
     p.add_argument("--extreme", default=None, choices=list(EXTREME_ESTIMATORS),
-                   help="estimator of the maximum over the passage: the points' own maxima, or "
+                   help="estimator of the maximum over the passage: the points' own maxima, "
                         "the Gaussian closure (Gaussian paths with the points' covariance; "
-                        "exact for a linear model); auto: the closure for the random-function "
-                        "representation (default)")
+                        "exact for a linear model), or control-variate (Hertz contact: the "
+                        "samples corrected by the linearised-contact companion; needs points "
+                        "of the distribution, e.g. --point-set sobol); auto: the closure for "
+                        "the random-function representation (default), control-variate where "
+                        "it applies")
     p.add_argument("--closure-paths", type=int, default=None, metavar="N",
                    help=f"Gaussian paths of the closure (default "
                         f"{StochasticSettings.closure_paths})")
@@ -279,6 +282,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "paper's case); moments, maxima and histograms "
                         "use every sample")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="root seed of the samples")
+    p.add_argument("--extreme", default=None, choices=["auto", "samples", "control-variate"],
+                   help="estimator of the maximum over the passage: the samples' own maxima, or "
+                        "(Hertz contact) control-variate, the samples corrected by the "
+                        "linearised-contact companion on the same and --closure-paths more "
+                        "points (2 N_total + 2 linear runs); auto: control-variate where it "
+                        "applies (default)")
+    p.add_argument("--closure-paths", type=int, default=None, metavar="N",
+                   help=f"extra points of the linear companion under control-variate (default "
+                        f"{StochasticSettings.closure_paths})")
     p.set_defaults(func=_cmd_mcs)
 
     p = sub.add_parser(

@@ -109,6 +109,11 @@ class MonolithicEngine(Engine):
         about ``8 · n_channels · n_instants · batch_size`` bytes of recordings).
     chunk_steps : int
         Time steps of irregularity precomputed at once per sample.
+    linearised_contact : bool
+        Under Hertz contact, drop the remainder ``N(δ)``: the wheels stand on the linear
+        springs ``k_H`` of the static equilibrium and never lift, and the model is linear in the
+        irregularity with the Hertz model's matrices and step (the linear companion of a
+        Hertz study, :mod:`orchestrator.analysis.companion`). Refused without Hertz contact.
     """
 
     name = "monolithic"
@@ -127,9 +132,13 @@ class MonolithicEngine(Engine):
         """Linear unless the wheels stand on Hertz springs (nonlinear, and a wheel may lift)."""
         return cls.linear_in_irregularity and not study.contact.hertz
 
-    def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024):
+    def __init__(self, study: Study, batch_size: int = 100, chunk_steps: int = 1024,
+                 linearised_contact: bool = False):
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size}")
+        if linearised_contact and not study.contact.hertz:
+            raise ValueError("linearised_contact needs [contact] model = 'hertz'")
+        self.linearised_contact = bool(linearised_contact)
         self.study = study
         self.batch_size = int(batch_size)
         self.chunk_steps = int(chunk_steps)
@@ -422,7 +431,10 @@ class MonolithicEngine(Engine):
     # ------------------------------------------------------------------ Hertz contact
 
     def _remainder(self, delta):
-        """``N = P(δ) − P₀ − k_H (δ − δ0)`` per wheel, shape (n_cars, 8, n_batch)."""
+        """``N = P(δ) − P₀ − k_H (δ − δ0)`` per wheel, shape (n_cars, 8, n_batch); zero under
+        ``linearised_contact``."""
+        if self.linearised_contact:
+            return np.zeros_like(delta)
         return hertz_force(delta, self.G_h) - self.P0 - self.k_H * (delta - self.delta0)
 
     def _chord_off_bridge(self, x_new, N, r):
