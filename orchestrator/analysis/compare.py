@@ -59,13 +59,20 @@ def comparison_refusal(result_path: str | Path, reference_path: str | Path,
 
     Refused: files of different studies (the first differing settings are named; the keys of
     :data:`COMPARABLE_KEYS` may differ), and, unless ``allow_same_method``, two files of the
-    same method (a PDEM file is no reference for another PDEM file).
+    same method (a PDEM file is no reference for another PDEM file), except a result whose
+    extreme values come from another estimator than its samples (an MCS with the control
+    variate) against one whose come from its samples (a plain MCS).
     """
     import h5py
+
+    def estimators(f) -> set:
+        return {str(g["extreme"].attrs.get("estimator", "samples"))
+                for g in f.get("channels", {}).values() if "extreme" in g}
 
     with h5py.File(result_path, "r") as fa, h5py.File(reference_path, "r") as fb:
         ma, mb = str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run"))
         ta, tb = str(fa.attrs.get("study", "")), str(fb.attrs.get("study", ""))
+        other_estimator = bool(estimators(fa) - {"samples"}) and estimators(fb) <= {"samples"}
     try:
         da, db = flatten_study(tomllib.loads(ta)), flatten_study(tomllib.loads(tb))
     except tomllib.TOMLDecodeError:
@@ -76,7 +83,7 @@ def comparison_refusal(result_path: str | Path, reference_path: str | Path,
         shown = ", ".join(f"{k} = {da.get(k)!r} in {result_path}, {db.get(k)!r} in "
                           f"{reference_path}" for k in keys[:4])
         return f"the files are of different studies: {shown}"
-    if ma == mb and not allow_same_method:
+    if ma == mb and not allow_same_method and not other_estimator:
         return (f"both files are {ma!r} results: compare a result with a reference of another "
                 "method (pem for exact moments, or mcs)")
     return None
@@ -106,7 +113,9 @@ def maxima_quantiles(result, p_result: np.ndarray, reference,
     ----------
     result, reference : h5py.Group
         ``channels/<name>`` of each file. The estimate of each is its Gaussian-closure maxima
-        if it has them, else its samples' maxima with their probabilities.
+        if it has them, else its samples' maxima with their probabilities; a result that
+        stored its own quantiles of these levels (``extreme/quantiles``, the control
+        variate's) is compared by them.
     p_result, p_reference : ndarray
         The files' point probabilities.
 
@@ -123,6 +132,8 @@ def maxima_quantiles(result, p_result: np.ndarray, reference,
     va, pa = _maxima_estimate(result, p_result)
     vb, pb = _maxima_estimate(reference, p_reference)
     qa = weighted_quantiles(va, pa, q)
+    if "extreme/quantiles" in result and np.allclose(result["extreme/quantile_levels"][()], q):
+        qa = result["extreme/quantiles"][()]  # an estimator's own (the control variate's)
     if np.allclose(pb, pb[0], rtol=1e-12, atol=0):
         qb, lo, hi = bootstrap_quantiles(vb, q)
         half = (hi - lo) / 2 / np.abs(qb)
@@ -134,7 +145,9 @@ def maxima_quantiles(result, p_result: np.ndarray, reference,
     return {"quantiles": q.tolist(), "result": qa.tolist(), "reference": qb.tolist(),
             "deviation": dev.tolist(), "reference_ci95": ci, "tolerance": tol.tolist(),
             "within": (np.abs(dev) <= tol).tolist(),
-            "estimators": ["gaussian-closure" if "extreme/closure_maxima" in g else "samples"
+            "estimators": [str(g["extreme"].attrs.get("estimator", "samples"))
+                           if "extreme/quantiles" in g else
+                           "gaussian-closure" if "extreme/closure_maxima" in g else "samples"
                            for g in (result, reference)]}
 
 

@@ -10,6 +10,8 @@ Hertz study in ``benchmarks/hertz_tails.py`` (``docs/validation.md``).
 
 from __future__ import annotations
 
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -134,6 +136,13 @@ def test_mcs_of_a_hertz_study_uses_the_control_variate_by_default(hertz_file, tm
     with h5py.File(out2) as f:
         assert f["channels/car1.body.az/extreme"].attrs["estimator"] == "samples"
         assert f["channels/car1.body.az/extreme"].attrs["n_runs"] == 4
+    # compare reads the control variate's own quantiles and names its estimator
+    report = tmp_path / "cmp.json"
+    assert main(["-q", "compare", str(out), str(out2), "--json", str(report)]) == 0
+    row = json.loads(report.read_text())["maxima"]["car1.body.az"]
+    assert row["estimators"] == ["control-variate", "samples"]
+    with h5py.File(out) as f:
+        assert row["result"] == pytest.approx(f["channels/car1.body.az/extreme/quantiles"][()])
 
 
 def test_control_variate_refused_where_it_does_not_apply(hertz_file, tmp_path, capsys):
