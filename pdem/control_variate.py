@@ -286,11 +286,13 @@ class ControlVariateResult:
 
 
 def _grid(y: NDArray, n_grid: int) -> NDArray:
-    """Every sample value and ``n_grid`` equally spaced nodes from ``min y`` to ``max y`` plus a
-    tenth of the range: the atoms of ``Y`` fall on nodes."""
+    """``n_grid`` equally spaced nodes from ``min y`` to ``max y`` plus a tenth of the range, and
+    every value ``y`` takes more than once: the atoms of ``Y`` fall on nodes."""
     lo, hi = float(y.min()), float(y.max())
     span = (hi - lo) or max(abs(hi), 1.0)
-    return np.unique(np.concatenate([y, np.linspace(lo, hi + 0.1 * span, n_grid)]))
+    values, counts = np.unique(y, return_counts=True)
+    return np.unique(np.concatenate([values[counts > 1], [lo, hi],
+                                     np.linspace(lo, hi + 0.1 * span, n_grid)]))
 
 
 def control_variate_extreme(y: ArrayLike, x: ArrayLike, x_extra: ArrayLike,
@@ -299,7 +301,7 @@ def control_variate_extreme(y: ArrayLike, x: ArrayLike, x_extra: ArrayLike,
                             limits: ArrayLike = (), grid: ArrayLike | None = None,
                             method: str = "cdf", window: int | None = None,
                             n_boot: int = 100, confidence: float = 0.95, degree: int = 2,
-                            beta: str = "one", n_grid: int = 1000,
+                            beta: str = "one", n_grid: int = 600,
                             seed: int = 0) -> ControlVariateResult:
     """Quantiles, exceedance probabilities and distribution function of ``Y``, with
     percentile-bootstrap intervals (pairs and companion points resampled, the estimate redone).
@@ -313,8 +315,8 @@ def control_variate_extreme(y: ArrayLike, x: ArrayLike, x_extra: ArrayLike,
     limits : array_like
         Values whose exceedance probability ``P(Y > limit)`` is wanted.
     grid : array_like, optional
-        Increasing values where the distribution function is returned (default: every ``y_i``
-        and ``n_grid`` equally spaced nodes over their range plus a tenth).
+        Increasing values where the distribution function is returned (default: ``n_grid``
+        equally spaced nodes over the range of ``y`` plus a tenth, and its repeated values).
     method : {"cdf", "transport"}
         :func:`control_variate_cdf` (default) or :func:`transport_samples`.
     window : int, optional
@@ -326,7 +328,8 @@ def control_variate_extreme(y: ArrayLike, x: ArrayLike, x_extra: ArrayLike,
     degree, beta
         Of ``"cdf"`` (:func:`control_variate_cdf`).
     n_grid : int
-        See ``grid``; also the nodes on which ``"cdf"`` finds its quantiles.
+        See ``grid``; also the nodes on which ``"cdf"`` finds its quantiles (linear between
+        them).
     seed : int
         Of the bootstrap and the tie-breaking.
     """

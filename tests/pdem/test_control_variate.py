@@ -84,18 +84,33 @@ def test_where_the_control_knows_nothing_the_estimate_stays_unbiased_and_as_good
     assert np.all(np.abs(bias) < 3 * rms_cv / np.sqrt(30)), (bias, rms_cv)
 
 
-def test_bootstrap_interval_holds_the_exact_value_and_the_small_exceedance():
-    """One estimate from 1000 pairs (c = 2.5, σ = 0.1): each 95 % interval holds the exact
-    quantile, and the exceedance of the exact 99.9 % quantile is 1e-3 within its interval,
-    which is at least three times narrower than the Monte Carlo interval of the same 1000
-    samples (±1.96 √(p(1−p)/n) = ±1.96e-3)."""
-    rng = np.random.default_rng(3)
-    y, x = toy(1000, 2.5, 0.1, rng)
+def test_bootstrap_intervals_cover_the_exact_quantiles():
+    """12 replications of 400 pairs (c = 2.5, σ = 0.1), 30 bootstrap replicates each: every
+    quantile's 95 % interval holds the exact value in at least 8 of the 12 (a binomial(12,
+    0.95) falls below 9 with probability 2 %; an interval of half the right width would cover
+    about 2 in 3). Measured with 20 replications of 1000 pairs and 40 replicates: 85, 95 and
+    95 %."""
     truth = exact_quantiles(2.5, 0.1)
-    level = exact_quantiles(2.5, 0.1, (0.999,))[0]
+    rng = np.random.default_rng(11)
+    hits = np.zeros(3)
+    for r in range(12):
+        y, x = toy(400, 2.5, 0.1, rng)
+        res = control_variate_extreme(y, x, rng.standard_normal(20_000), levels=LEVELS,
+                                      n_boot=30, n_grid=300, seed=r)
+        hits += (res.quantiles_low <= truth) & (truth <= res.quantiles_high)
+    assert np.all(hits >= 8), hits
+
+
+def test_small_exceedance_within_an_interval_three_times_narrower_than_mc():
+    """c = 3.5, σ = 0.1 (the cap beyond the 99.9 % quantile), 1000 pairs: the exceedance of
+    the exact 99.9 % quantile is 1e-3 within its 95 % interval, which is at least three times
+    narrower than Monte Carlo's of the same 1000 samples (±1.96 √(p(1−p)/n) = ±1.96e-3;
+    measured 0.69e-3 wide, 5.7 times narrower)."""
+    rng = np.random.default_rng(3)
+    y, x = toy(1000, 3.5, 0.1, rng)
+    level = exact_quantiles(3.5, 0.1, (0.999,))[0]
     r = control_variate_extreme(y, x, rng.standard_normal(100_000), levels=LEVELS,
                                 limits=[level], n_boot=60, n_grid=400, seed=4)
-    assert np.all(r.quantiles_low <= truth) and np.all(truth <= r.quantiles_high)
     assert r.exceedance_low[0] <= 1e-3 <= r.exceedance_high[0]
     width = r.exceedance_high[0] - r.exceedance_low[0]
     assert width < 2 * 1.96 * np.sqrt(1e-3 * 0.999 / 1000) / 3
