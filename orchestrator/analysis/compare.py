@@ -136,11 +136,13 @@ def maxima_quantiles(result, p_result: np.ndarray, reference,
         qa = result["extreme/quantiles"][()]  # an estimator's own (the control variate's)
     if np.allclose(pb, pb[0], rtol=1e-12, atol=0):
         qb, lo, hi = bootstrap_quantiles(vb, q)
-        half = (hi - lo) / 2 / np.abs(qb)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a zero quantile: an atom at 0
+            half = np.where(qb == 0, 0.0, (hi - lo) / 2 / np.abs(qb))
         ci = [lo.tolist(), hi.tolist()]
     else:
         qb, half, ci = weighted_quantiles(vb, pb, q), np.zeros(q.size), None
-    dev = qa / qb - 1
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 against 0 (no wheel lifted) agrees
+        dev = np.where(qb == 0, np.where(qa == 0, 0.0, np.inf), qa / qb - 1)
     tol = np.maximum(MAXIMA_TOLERANCE, half)
     return {"quantiles": q.tolist(), "result": qa.tolist(), "reference": qb.tolist(),
             "deviation": dev.tolist(), "reference_ci95": ci, "tolerance": tol.tolist(),
