@@ -23,9 +23,10 @@ whatever the model's quality, and with the estimated ``β`` never worse than Mon
 same pairs but for terms of order ``1/n`` (the bias of fitting ``g`` and ``β`` on the same
 pairs). A good model makes the variance small: with ``Y = g(X) + e`` and ``e`` independent of ``X`` it is
 ``E[F_c(1 − F_c)]/n`` with ``F_c`` the conditional distribution of ``Y`` given ``X``, against
-``F(1 − F)/n`` for plain Monte Carlo. That falls as the residuals' spread ``σ_e`` relative to
-``Y``'s, not as its square: the gain in runs is about ``σ_Y / σ_e`` (``Y``'s correlation with
-``X`` of 0.995 for a gain of 10). The first term's variance is at most ``F(1 − F)/M``. Where
+``F(1 − F)/n`` for plain Monte Carlo. The runs saved grow with ``σ_Y / σ_e`` (``σ_e`` the
+residuals' spread): measured 12–17 times at ``σ_e / σ_Y = 0.1`` on the toy of
+``tests/pdem/test_control_variate.py``, 50–69 times for a Hertz study's car-body acceleration
+and 1–11 times for its deck acceleration (``σ_e / σ_Y = 0.22``; ``docs/validation.md``). The first term's variance is at most ``F(1 − F)/M``. Where
 ``Y`` does not depend on ``X`` (a cap ``X`` does not have) nothing is gained, and nothing lost
 but the ``1/n`` bias. The estimate of ``F`` is clipped to ``[0, 1]`` and made non-decreasing by sorting its values
 (monotone rearrangement);
