@@ -5,7 +5,8 @@ statistics of :class:`~orchestrator.analysis.running.RunningStatistics`; for PDE
 density of the channels the plan names (rates by ``numpy.gradient``, solved for the response
 centred on its mean and shifted back, :func:`pdem.gpdee.shift_density`); the extreme value
 over the passage with the Eurocode limits' exceedance probabilities (the points' own maxima
-or, when the plan says so, the Gaussian closure). :func:`write_statistics` swaps each channel's
+or, when the plan says so, the Gaussian closure or, for a Hertz study, the linear companion as
+control variate: :mod:`orchestrator.analysis.companion`, :mod:`pdem.control_variate`). :func:`write_statistics` swaps each channel's
 statistics into the file at once and marks it final.
 """
 
