@@ -414,6 +414,10 @@ def _extreme_figure(plt, data: dict, name: str, ch: dict):
         estimator = (f"equivalent extreme-value density of the {values.size} {what}' own "
                      "maxima (an isolated bump is one point)" if data["method"] == "pdem"
                      else f"{values.size} Monte Carlo samples' maxima")
+        if ev.get("estimator") == "control-variate" and "companion_extra_maxima" in ev:
+            estimator = (f"control variate: the {values.size} {what}' maxima corrected by the "
+                         f"linear companion on them and on {ev['companion_extra_maxima'].size} "
+                         "more points")
     n_eff = 1.0 / float(weights @ weights)
     grid, pdf = scale * ev["grid"], ev["pdf"] / scale
     q = density_quantiles(grid, pdf, (0.001, 0.999))
