@@ -17,7 +17,7 @@ import logging
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from fnmatch import fnmatchcase
 from importlib import resources
 from pathlib import Path
@@ -34,6 +34,7 @@ from ..coupling.algorithms import ALGORITHMS
 from ..coupling.observers import channel_catalogue
 from ..engines.registry import ENGINES, engine_class
 from ..errors import StudyError
+from .random_parameters import RandomParameters, parse_random
 
 logger = logging.getLogger(__name__)
 
@@ -320,7 +321,8 @@ class Study:
     """A validated study. Build it with :func:`load_study` or :func:`study_from_dict`.
 
     ``data`` is the merged study as a nested dict and ``toml_text`` the same as TOML (written
-    into every result file, so a result can be re-run).
+    into every result file, so a result can be re-run). ``random`` holds the random train and
+    bridge parameters of ``[random.parameters]`` (:mod:`.random_parameters`), None without.
     """
 
     train: TrainConfig
@@ -332,6 +334,7 @@ class Study:
     engine: EngineConfig
     data: Mapping[str, Any]
     contact: ContactConfig = ContactConfig()
+    random: RandomParameters | None = None
 
     @property
     def toml_text(self) -> str:
@@ -404,7 +407,8 @@ def _merge(base: dict, user: Mapping, prefix: str) -> None:
     """Merge ``user`` into ``base`` in place, rejecting keys the default does not know."""
     for key, value in user.items():
         name = f"{prefix}{key}"
-        open_table = name.startswith(("car_types.", "train.overrides.", "train.fmus."))
+        open_table = name == "random" or name.startswith(("car_types.", "train.overrides.",
+                                                          "train.fmus.", "random."))
         if key not in base and not _optional_key(name) and not open_table:
             raise StudyError(name, f"is not a known setting (known here: {sorted(base)})")
         if isinstance(value, Mapping):
@@ -568,7 +572,7 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
         _merge(reference, data, prefix="")
         data = reference
     sections = ("train", "car_types", "bridge", "track", "run", "coupling", "output", "engine",
-                "contact")
+                "contact", "random")
     for key in data:
         if key not in sections:
             raise StudyError(key, f"is not a known section (known: {list(sections)})")
@@ -581,8 +585,10 @@ def study_from_dict(data: Mapping[str, Any], _validated_keys: bool = False) -> S
     coupling = _coupling(data["coupling"])
     output = _output(data["output"], train.n_cars, bridge.n_spans)
     engine = _engine(data["engine"], train)
-    return Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
-                 output=output, engine=engine, data=data, contact=contact)
+    study = Study(train=train, bridge=bridge, track=track, run=run, coupling=coupling,
+                  output=output, engine=engine, data=data, contact=contact)
+    random = parse_random(data.get("random"), study)
+    return study if random is None else replace(study, random=random)
 
 
 def _train(tr: Mapping, car_types: Mapping) -> TrainConfig:
