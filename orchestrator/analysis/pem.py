@@ -65,12 +65,15 @@ class PemOutcome:
         Columns integrated (``2 N n_fields + 2``).
     wall_time : float
         [s].
+    n_parameter_points : int
+        With ``[random.parameters]``: the parameter points of the mixture (0 without).
     """
 
     path: Path
     n_wavenumbers: int
     n_columns: int
     wall_time: float
+    n_parameter_points: int = 0
 
 
 def pem_refusal(study: Study) -> tuple[str, str] | None:
@@ -141,7 +144,8 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
                                       or n_wavenumbers < 2):
         raise StudyError("wavenumbers", f"must be an integer >= 2, got {n_wavenumbers!r}")
     model = fixed_frequency_model(study, n_wavenumbers)
-    study = study.with_overrides({"output.channels": list(channels)})
+    if list(study.output.channels) != list(channels):  # (a sample's parameter values are
+        study = study.with_overrides({"output.channels": list(channels)})  # not in its data)
     n_columns = 2 * model.n_total + 2
     # one batch: the per-step cost is one dense bridge solve with all columns as right sides
     engine = make_engine(study, PEM_ENGINE, batch_size=n_columns)
@@ -157,7 +161,8 @@ def pem_moments(study: Study, channels, n_wavenumbers: int | None = None,
 
 
 def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
-            channels=None, progress: bool = True, overwrite: bool = False) -> PemOutcome:
+            channels=None, progress: bool = True, overwrite: bool = False,
+            **mixture) -> PemOutcome:
     """``trainbridge pem``: exact mean and std of the stochastic channels, written to ``out``.
 
     Parameters
@@ -175,11 +180,21 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
         Log the progress.
     overwrite : bool
         Replace a PDEM/MCS or foreign file at ``out``.
+    **mixture
+        With ``[random.parameters]``: ``parameter_points``, ``parameter_point_set``, ``seed``
+        of :func:`orchestrator.analysis.pem_mixture.run_pem_mixture`, which this call becomes.
 
     Returns
     -------
     PemOutcome
     """
+    if study.random is not None:
+        from .pem_mixture import run_pem_mixture
+
+        return run_pem_mixture(study, out=out, n_wavenumbers=n_wavenumbers, channels=channels,
+                               progress=progress, overwrite=overwrite, **mixture)
+    if mixture:
+        raise StudyError(next(iter(mixture)), "applies to a study with [random.parameters]")
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")

@@ -38,6 +38,8 @@ from ..fmi.vehicle_fmus import bridge_choice, vehicle_plan
 from ..io.filelock import check_output_folder
 from .budget import MEMORY_FRACTION, available_memory, check_budget, estimate, step_setting
 from .limits import channel_limits
+from .parameters import DEFAULT_PARAMETER_POINTS, JointPoints, joint_points, parameter_points, \
+    product_points
 
 __all__ = [
     "DEFAULT_CHANNELS",
@@ -140,6 +142,13 @@ class StochasticSettings:
     closure_paths : int
         Gaussian paths of the closure (its own sampling noise is that of an MCS of as many
         samples).
+    parameter_points : int, optional
+        With ``[random.parameters]`` on the ``theta`` points: the parameter points ``K`` of the
+        product design (:mod:`.parameters`; default
+        :data:`~orchestrator.analysis.parameters.DEFAULT_PARAMETER_POINTS`).
+    parameter_point_set : str, optional
+        Their point set (:data:`~orchestrator.analysis.parameters.PARAMETER_POINT_SETS`;
+        default ``"grid"`` for one random parameter, ``"sobol"`` for more).
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
@@ -154,6 +163,8 @@ class StochasticSettings:
     keep_samples: int | None = None
     extreme: str = "auto"
     closure_paths: int = 20000
+    parameter_points: int | None = None
+    parameter_point_set: str | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -286,6 +297,9 @@ class StochasticPlan:
         The channels whose histories the statistics need (the GPDEE's and the closure's) and
         that the run keeps in memory for them, as stored (rounded to the file's precision),
         when the budget leaves room for them; empty: they are read back from the file.
+    joint : JointPoints or None
+        With ``[random.parameters]``: how :attr:`points` cover the irregularity and the
+        parameters (:mod:`.parameters`); None without.
     """
 
     method: str
@@ -308,6 +322,12 @@ class StochasticPlan:
     vehicle_fmu: str | None = None
     bridge_fmu: str | None = None
     in_memory: tuple[str, ...] = ()
+    joint: JointPoints | None = None
+
+    @property
+    def random(self):
+        """The study's random parameters (:class:`~orchestrator.config.random_parameters.RandomParameters`), or None."""
+        return self.study.random
 
     @property
     def n_samples(self) -> int:
@@ -335,8 +355,9 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str) -> st
         (:meth:`~orchestrator.engines.base.Engine.linear_for`, the declaration PEM relies on
         too).
     """
-    # a measured profile adds a deterministic part the closure's zero-mean paths do not carry
-    linear = cls.linear_for(study) and not study.track.profile
+    # a measured profile adds a deterministic part the closure's zero-mean paths do not carry,
+    # and random parameters make the response a mixture of Gaussians, not a Gaussian
+    linear = cls.linear_for(study) and not study.track.profile and study.random is None
     if extreme == "auto":
         return "gaussian" if method == "pdem" and linear and \
             study.track.representation == "random-function" else "samples"
@@ -348,7 +369,9 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str) -> st
             raise StudyError("extreme", f"'gaussian' needs a model linear in the irregularity, "
                                         f"and the {cls.name} engine does not declare it for "
                                         "this study (e.g. [contact] model = 'hertz': a wheel "
-                                        "may lift, or a deterministic track.profile)")
+                                        "may lift, or a deterministic track.profile), or the "
+                                        "study has [random.parameters] (a mixture of "
+                                        "Gaussians)")
     return extreme
 
 
@@ -437,6 +460,11 @@ def plan_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
     """The plan of :func:`orchestrator.analysis.stochastic.run_pdem` (same parameters)."""
     if seed is not None:
         _check_seed(seed)
+    if study.random is not None:
+        return _plan_pdem_random(study, out=out, n_points=n_points,
+                                 point_set_name=point_set_name, seed=seed, engine=engine,
+                                 workers=workers, scheduler=scheduler, figures=figures,
+                                 settings=settings)
     model = _random_irregularity(study, "PDEM")
     theta = point_set_name in (None, "theta") and \
         getattr(model, "representation", "shf") == "random-function"
@@ -453,6 +481,65 @@ def plan_pdem(study: Study, *, out: str | Path, n_points: int | None = None,
                  scheduler=scheduler, figures=figures, settings=settings)
 
 
+def _plan_pdem_random(study: Study, *, out, n_points, point_set_name, seed, engine, workers,
+                      scheduler, figures, settings) -> StochasticPlan:
+    """:func:`plan_pdem` of a study with ``[random.parameters]`` (:mod:`.parameters`): the
+    product design on the ``theta`` points (and on a smooth rail, the parameter points alone),
+    a joint point set otherwise."""
+    settings = settings or StochasticSettings()
+    random = study.random
+    model = irregularity_model(study)
+    n_irr = 0 if model is None else model.n_dim
+    rf = model is not None and getattr(model, "representation", "shf") == "random-function"
+    product = model is None or (rf and point_set_name in (None, "theta"))
+    if model is None and point_set_name not in (None, "theta"):
+        raise StudyError("point_set", "names an irregularity point set on a smooth rail "
+                                      "(track.irregularity = 'none'): the points are the "
+                                      "parameters', set by `parameter_point_set`")
+    if not product and (settings.parameter_points is not None
+                        or settings.parameter_point_set is not None):
+        raise StudyError("parameter_points", "and `parameter_point_set` choose the parameter "
+                                             "points of the product design on the theta points; "
+                                             f"the {point_set_name!r} points are drawn in the "
+                                             "joint dimensions")
+    if product:
+        k = settings.parameter_points
+        k = (n_points if model is None and n_points is not None else DEFAULT_PARAMETER_POINTS) \
+            if k is None else k
+        pset = settings.parameter_point_set or ("grid" if random.n_dim == 1 else "sobol")
+        u, pu = parameter_points(pset, k, random.n_dim, seed)
+        if model is None:
+            theta, pt = np.zeros((1, 0)), np.ones(1)
+        else:
+            m = model.exact_points if n_points is None else _check_count(n_points, "points")
+            _check_theta_count(model, m)
+            theta, pt = model.theta_points(m)
+        joint = product_points(theta, pt, u, pu)
+        meta = {"point_set": "theta" if model is not None else "none",
+                "parameter_point_set": pset, "parameter_points": int(k)}
+    else:
+        n = _check_count(DEFAULT_POINTS if n_points is None else n_points, "points")
+        name = point_set_name or "gp"
+        try:
+            points, prob = point_set(name, n, n_irr + random.n_dim, rng=seed)
+        except ValueError as exc:
+            raise StudyError("point_set", str(exc)) from None
+        if np.any(points[:, n_irr:] <= 0.0) or (rf and np.any(points <= 0.0)):
+            raise StudyError("point_set", f"{name!r} has coordinates at 0, where the inverse "
+                                            "CDFs are infinite")
+        joint = joint_points(points, prob, n_irr)
+        meta = {"point_set": name}
+    meta.update(method="pdem", n_samples=int(joint.points.shape[0]),
+                point_seed=-1 if seed is None else int(seed), design=joint.design)
+
+    def draw():
+        return joint.points, joint.probabilities, dict(meta)
+
+    return _plan(study, "pdem", model, joint.points.shape[0], draw, out=out, engine=engine,
+                 workers=workers, scheduler=scheduler, figures=figures, settings=settings,
+                 joint=joint)
+
+
 def plan_mcs(study: Study, *, out: str | Path, n_samples: int, seed: int = 0,
              engine: str | None = None, workers: int = 1, scheduler: Any = None,
              figures: str | Path | None = None,
@@ -460,15 +547,26 @@ def plan_mcs(study: Study, *, out: str | Path, n_samples: int, seed: int = 0,
     """The plan of :func:`orchestrator.analysis.stochastic.run_mcs` (same parameters)."""
     n = _check_count(n_samples, "samples")
     _check_seed(seed)
-    model = _random_irregularity(study, "MCS")
+    random = study.random
+    model = _random_irregularity(study, "MCS") if random is None else irregularity_model(study)
+    n_irr = 0 if model is None else model.n_dim
+    n_par = 0 if random is None else random.n_dim
+    joint = None
+    if random is not None:  # the joint distribution: one uniform draw over every coordinate
+        points, prob = mc_points(n, n_irr + n_par, rng=int(seed))
+        joint = joint_points(points, prob, n_irr)
 
     def draw():
+        if joint is not None:
+            return joint.points, joint.probabilities, {
+                "method": "mcs", "point_set": "mc", "n_samples": n, "point_seed": int(seed),
+                "design": "joint"}
         points, prob = mc_points(n, model.n_dim, rng=int(seed))
         return points, prob, {"method": "mcs", "point_set": "mc", "n_samples": n,
                               "point_seed": int(seed)}
 
     return _plan(study, "mcs", model, n, draw, out=out, engine=engine, workers=workers,
-                 scheduler=scheduler, figures=figures, settings=settings)
+                 scheduler=scheduler, figures=figures, settings=settings, joint=joint)
 
 
 def _random_irregularity(study: Study, method: str):
@@ -481,7 +579,8 @@ def _random_irregularity(study: Study, method: str):
 
 
 def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | None,
-          workers, scheduler, figures, settings: StochasticSettings | None) -> StochasticPlan:
+          workers, scheduler, figures, settings: StochasticSettings | None,
+          joint: JointPoints | None = None) -> StochasticPlan:
     """Check everything that can be checked, in the order a user meets the settings, then
     draw the points; nothing here computes a sample."""
     check_output_folder(out, "out")
@@ -500,7 +599,9 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise StudyError("workers", f"must be a positive integer, got {workers!r}")
     n_workers = 1 if scheduler is not None else int(workers)
-    est = estimate(study, n_samples=n, n_dim=model.n_dim, n_channels=len(names),
+    n_dim = (0 if model is None else model.n_dim) + (0 if study.random is None
+                                                     else study.random.n_dim)
+    est = estimate(study, n_samples=n, n_dim=n_dim, n_channels=len(names),
                    n_grid=settings.n_grid if method == "pdem" else 0,
                    batch=batch_size(settings.batch_size, cls.supports_batch, n, n_workers),
                    engine=engine, kept=keep, value_bytes=study.output.precision // 8)
@@ -539,4 +640,4 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
         keep_samples=keep, limits={c: tuple(channel_limits(c, study)) for c in names},
         statistics_key=_statistics_key(method, settings), grid=time_grid(study),
         units={c: (catalogue[c].unit, catalogue[c].description) for c in names},
-        vehicle_fmu=vehicle, bridge_fmu=bridge_kind, in_memory=in_memory)
+        vehicle_fmu=vehicle, bridge_fmu=bridge_kind, in_memory=in_memory, joint=joint)

@@ -24,6 +24,7 @@ from ..io.filelock import output_lock
 from ..io.results import ResultFileError, ResultWriter, check_resumable
 from ..report.figures import plot_stochastic
 from .model import TrainBridgeFactory
+from .parameters import write_parameter_table
 from .plan import StochasticPlan
 from .statistics import pdf_steps, write_statistics
 
@@ -214,6 +215,8 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
     outcome = StochasticOutcome(path=path, n_samples=n)
     try:
         writer.write_points(plan.points, plan.probabilities)
+        if plan.joint is not None:  # each sample's parameter values (parameters.parameter_table)
+            write_parameter_table(writer, plan)
         pending = writer.pending()
         logger.info("%s: %d of %d samples to compute (%s engine)", plan.method, len(pending),
                     n, plan.engine)

@@ -32,7 +32,8 @@ def _study(args):
 def _settings(args):
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
         if args.channels else StochasticSettings.channels
-    extra = {k: getattr(args, k) for k in ("keep_samples", "extreme", "closure_paths")
+    extra = {k: getattr(args, k) for k in ("keep_samples", "extreme", "closure_paths",
+                                           "parameter_points", "parameter_point_set")
              if getattr(args, k, None) is not None}
     return StochasticSettings(channels=channels, n_grid=args.grid, pdf_every=args.pdf_every,
                               batch_size=args.batch_size, fmu_dir=args.fmu_dir, **extra)
@@ -91,10 +92,14 @@ def _cmd_pem(args) -> int:
     study = _study(args)
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip()) \
         if args.channels else None
+    options = {k: getattr(args, k) for k in ("parameter_points", "parameter_point_set", "seed")
+               if getattr(args, k, None) is not None}
     outcome = run_pem(study, out=args.out, n_wavenumbers=args.wavenumbers, channels=channels,
-                      progress=not args.quiet, overwrite=args.overwrite)
-    print(f"pem: {outcome.n_wavenumbers} wavenumbers per field, {outcome.n_columns} columns "
-          f"in {outcome.wall_time:.1f} s")
+                      progress=not args.quiet, overwrite=args.overwrite, **options)
+    runs = f" for each of {outcome.n_parameter_points} parameter points" \
+        if outcome.n_parameter_points else ""
+    print(f"pem: {outcome.n_wavenumbers} wavenumbers per field, {outcome.n_columns} columns"
+          f"{runs} in {outcome.wall_time:.1f} s")
     print(f"wrote {outcome.path}")
     return 0
 
@@ -220,6 +225,18 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--figures", default=None, metavar="DIR", help="also write figures here")
 
 
+def _add_parameter_point_arguments(p) -> None:
+    from ..analysis.parameters import DEFAULT_PARAMETER_POINTS, PARAMETER_POINT_SETS
+
+    p.add_argument("--parameter-points", type=int, default=None, metavar="K",
+                   help="with [random.parameters]: parameter points K, each run with every "
+                        f"irregularity point (default {DEFAULT_PARAMETER_POINTS}; on a smooth "
+                        "rail --points)")
+    p.add_argument("--parameter-point-set", default=None, choices=list(PARAMETER_POINT_SETS),
+                   help="their point set (default: grid for one random parameter, sobol for "
+                        "more)")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``pdem``, ``mcs``, ``compare``, ``plot`` to the ``trainbridge`` parser."""
     from pdem.points import POINT_SETS
@@ -256,6 +273,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--closure-paths", type=int, default=None, metavar="N",
                    help=f"Gaussian paths of the closure (default "
                         f"{StochasticSettings.closure_paths})")
+    _add_parameter_point_arguments(p)
     p.set_defaults(func=_cmd_pdem)
 
     p = sub.add_parser(
@@ -310,6 +328,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="result file (an earlier PEM result there is replaced)")
     p.add_argument("--overwrite", action="store_true",
                    help="also replace a PDEM/MCS study or a foreign file at --out")
+    _add_parameter_point_arguments(p)
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="seed of randomised parameter point sets (sobol, gf, mc)")
     p.set_defaults(func=_cmd_pem, fmu_dir=None, precision=None)
 
     p = sub.add_parser(

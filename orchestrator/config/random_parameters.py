@@ -214,6 +214,8 @@ class RandomParameters:
 
         The layout, grid, channels and the stored study text stay those of ``study``; only the
         cars' and the bridge's parameter values change (each was range-checked before the run).
+        ``with_overrides`` of the result starts again from ``study.data``, which does not hold
+        these values: set the overrides first, then apply.
         """
         cars = [dict(c) for c in study.train.cars]
         bridge: dict[str, float] = {}

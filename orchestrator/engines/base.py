@@ -62,6 +62,11 @@ class Engine(ABC):
     ``linear_for(cls, study)`` : classmethod
         Whether this engine's equations are linear in the irregularity for ``study`` (default:
         ``linear_in_irregularity``); an engine with nonlinear options says which studies are.
+    ``set_parameters(self, study)``
+        Take the train and bridge parameter values of ``study`` for the next runs: a study
+        that differs from the engine's only in those values (the random parameters of a
+        sample, :meth:`~orchestrator.config.random_parameters.RandomParameters.apply`), so
+        the layout, the time grid and the channels stay. The default refuses.
     ``close(self)``
         Release what ``__init__`` or a run acquired (FMU instances, temporary folders); the
         default has nothing to release. An engine is a context manager that closes itself.
@@ -134,6 +139,12 @@ class Engine(ABC):
                 out[name][i] = result.channels[name]
             offset += result.time.size - 1
         return out
+
+    def set_parameters(self, study: Study) -> None:
+        """Run the next samples with the car and bridge parameter values of ``study`` (see the
+        class); an engine that cannot take them raises ``NotImplementedError``."""
+        raise NotImplementedError(f"the {self.name} engine cannot change its parameters "
+                                  "between samples")
 
     def close(self) -> None:
         """Release the engine's resources (nothing by default); safe to call twice."""

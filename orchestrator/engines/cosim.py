@@ -455,6 +455,14 @@ class CosimEngine(Engine):
                                        self.layout)
         return self._system
 
+    def set_parameters(self, study: Study) -> None:
+        """Run the next samples with the parameter values of ``study``: the reused instances
+        are reset and get them as start values before their initialisation (the Bridge FMU
+        assembles its matrices and modes there on every run), with no rebuild."""
+        self.study = study
+        if self._system is not None:
+            self._system.study = study
+
     @classmethod
     def coupling_label(cls, study: Study) -> str:
         """The study's coupling algorithm (``coupling.name``)."""

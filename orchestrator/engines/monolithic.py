@@ -141,6 +141,12 @@ class MonolithicEngine(Engine):
         self.coefficients = NewmarkCoefficients(self.grid.h)
         self._assemble()
 
+    def set_parameters(self, study: Study) -> None:
+        """Reassemble the matrices with the parameter values of ``study`` (same layout, grid
+        and channels, :meth:`Engine.set_parameters`)."""
+        self.study = study
+        self._assemble()
+
     # ------------------------------------------------------------------ matrices
 
     def _assemble(self):

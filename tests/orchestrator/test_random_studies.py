@@ -1,0 +1,166 @@
+"""PDEM, MCS and PEM of studies with random train and bridge parameters.
+
+References, none computed by the code under test:
+
+* a sample of a PDEM file is the deterministic run of the study written out by hand with that
+  sample's parameter values (``[train.overrides]`` and ``[bridge]`` in a study file, a fresh
+  engine), to round-off;
+* on the product design the PDEM mean and std equal the mixture of pseudo-excitation (PEM)
+  moments over the same parameter points: the Θ points reproduce every second moment of the
+  random-function representation exactly (docs/pdem.md), PEM computes them by another method;
+* the parameter values recorded are the inverse CDFs of the distributions, written here
+  directly with ``scipy.stats.truncnorm`` and ``scipy.stats.lognorm``;
+* the co-simulation that resets its instances and sets new start values gives the run of a
+  fresh co-simulation of the hand-written study, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import h5py
+import numpy as np
+import pytest
+from scipy import stats
+
+from orchestrator.cli.main import main
+from orchestrator.config.study import load_study
+
+from .conftest import TINY
+
+RF = TINY.replace('representation = "shf"\n', 'representation = "random-function"\n'
+                  "wavenumbers = 4\n")
+RANDOM = """
+[random.parameters]
+"train.all.m_c" = { distribution = "normal", cov = 0.10, truncate = 4.0 }
+"bridge.damping_ratio" = { distribution = "lognormal", mean = 0.01, cov = 0.3, truncate = 4.0 }
+"""
+CHANNELS = "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az,car1.body.z,car1.wheelset1.Q_over_P"
+
+
+def _hand_written(values) -> str:
+    """The study of one sample, written out by hand: car 1's m_c and the damping ratio."""
+    m_c, zeta = (float(v) for v in values)
+    return (RF.replace("n_elements = 10\n", f"n_elements = 10\ndamping_ratio = {zeta!r}\n")
+            + f"[train.overrides.1]\nm_c = {m_c!r}\n")
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("random_studies")
+    (d / "r.toml").write_text(RF + RANDOM)
+    common = ["--config", str(d / "r.toml"), "--channels", CHANNELS]
+    assert main(["-q", "pdem", *common, "--engine", "monolithic", "--precision", "64",
+                 "--parameter-points", "6", "--out", str(d / "pdem.h5")]) == 0
+    assert main(["-q", "pem", "--config", str(d / "r.toml"), "--parameter-points", "6",
+                 "--out", str(d / "pem.h5")]) == 0
+    assert main(["-q", "mcs", *common, "--engine", "monolithic", "--samples", "40",
+                 "--out", str(d / "mcs.h5")]) == 0
+    return d
+
+
+def test_samples_are_runs_of_the_hand_written_studies(files, tmp_path):
+    from orchestrator.coupling import indices
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.engines.monolithic import MonolithicEngine
+
+    with h5py.File(files / "pdem.h5") as f:
+        points = f["points"][()]
+        values = f["parameters/values"][()]
+        settings = f["parameters/values"].attrs["settings"].split(";")
+        stored = {c: f["channels"][c]["samples"][()] for c in ("bridge.span1.mid.z",
+                                                              "car1.body.az",
+                                                              "car1.wheelset1.Q_over_P")}
+    assert settings == ["train.cars.1.m_c", "bridge.damping_ratio"]
+    for q in (0, 17, len(points) - 1):
+        path = tmp_path / f"s{q}.toml"
+        path.write_text(_hand_written(values[q]))
+        study = load_study(path, overrides={"output.channels": ["bridge.span1.mid.z",
+                                                                "car1.*"]})
+        model = irregularity_model(study)
+        run = MonolithicEngine(study).run(model.sample(points[q, :model.n_dim])).channels
+        # the index from the sample's own static wheel load (its m_c)
+        run.update(indices.compute_indices(["car1.wheelset1.Q_over_P"], run,
+                                           indices.IndexContext.from_study(study)))
+        for c, samples in stored.items():
+            scale = np.abs(samples[q]).max()
+            assert np.abs(run[c] - samples[q]).max() <= 1e-10 * scale, (q, c)
+
+
+def test_recorded_values_are_the_inverse_cdfs(files):
+    with h5py.File(files / "mcs.h5") as f:
+        u = f["parameters/coordinates"][()]
+        values = f["parameters/values"][()]
+        assert f["points"].shape[1] == 2 * 4 + 2  # 4 wavenumbers, cos and sin, + 2 parameters
+        assert np.array_equal(f["points"][:, -2:], u)
+    m = 44000.0  # the trailer's m_c (fmus/vehicle/params.py, Table 2)
+    tn = stats.truncnorm(-4.0, 4.0, loc=m, scale=0.1 * m)
+    assert np.allclose(values[:, 0], tn.ppf(u[:, 0]), rtol=1e-12)
+    s = math.sqrt(math.log1p(0.09))
+    ln = stats.lognorm(s=s, scale=0.01 * math.exp(-s * s / 2))
+    lo, hi = ln.ppf(stats.norm.cdf(-4.0)), ln.ppf(stats.norm.cdf(4.0))
+    assert np.allclose(values[:, 1], ln.ppf(ln.cdf(lo) + u[:, 1] * (ln.cdf(hi) - ln.cdf(lo))),
+                       rtol=1e-10)
+
+
+def test_product_design_equals_the_pem_mixture(files):
+    with h5py.File(files / "pdem.h5") as a, h5py.File(files / "pem.h5") as b:
+        assert np.allclose(a["parameters/values"][::9], b["parameters/values"][()], rtol=1e-14)
+        for c in ("bridge.span1.mid.az", "bridge.span1.mid.z", "car1.body.az"):
+            for key in ("mean", "std"):
+                x, ref = a["channels"][c][key][()], b["channels"][c][key][()]
+                assert np.abs(x - ref).max() <= 1e-9 * np.abs(ref).max(), (c, key)
+
+
+def test_compare_refuses_other_random_sections(files, tmp_path, capsys):
+    assert main(["compare", str(files / "pdem.h5"), str(files / "pem.h5")]) == 0
+    (tmp_path / "other.toml").write_text(RF + RANDOM.replace("cov = 0.10", "cov = 0.05"))
+    (tmp_path / "plain.toml").write_text(RF)
+    for name in ("other", "plain"):
+        assert main(["-q", "pem", "--config", str(tmp_path / f"{name}.toml"),
+                     "--out", str(tmp_path / f"{name}.h5")]
+                    + (["--parameter-points", "6"] if name == "other" else [])) == 0
+        assert main(["compare", str(files / "pdem.h5"), str(tmp_path / f"{name}.h5")]) == 2
+        assert "random.parameters" in capsys.readouterr().err
+
+
+def test_gaussian_closure_refused_with_random_parameters(files, tmp_path, capsys):
+    assert main(["pdem", "--config", str(files / "r.toml"), "--engine", "monolithic",
+                 "--extreme", "gaussian", "--out", str(tmp_path / "g.h5")]) == 2
+    assert "random.parameters" in capsys.readouterr().err
+    with h5py.File(files / "pdem.h5") as f:  # auto: the points' own maxima
+        assert '"extreme"' not in f.attrs["statistics_settings"]
+
+
+def test_cosim_resets_and_sets_start_values(fmu_dir, tmp_path):
+    from orchestrator.coupling.interface import irregularity_model
+    from orchestrator.engines.cosim import CosimEngine
+
+    base = tmp_path / "r.toml"
+    base.write_text(RF + RANDOM)
+    channels = {"output.channels": ["bridge.span1.mid.az", "car1.body.az"]}
+    study = load_study(base, overrides=channels)
+    model = irregularity_model(study)
+    point = np.full(model.n_dim, 0.3)
+    rows = study.random.values(np.array([[0.2, 0.9], [0.7, 0.1]]))
+    reused = CosimEngine(study, fmu_dir=fmu_dir)
+    try:
+        runs, systems = [], []
+        for row in rows:
+            reused.set_parameters(study.random.apply(study, row))
+            runs.append(reused.run(model.sample(point)))
+            systems.append(reused.system)
+        assert systems[0] is systems[1] and systems[1]._runs == 2  # reused: no rebuild
+    finally:
+        reused.close()
+    for row, run in zip(rows, runs):
+        path = tmp_path / "hand.toml"
+        path.write_text(_hand_written(row))
+        fresh = CosimEngine(load_study(path, overrides=channels), fmu_dir=fmu_dir)
+        try:
+            ref = fresh.run(model.sample(point))
+        finally:
+            fresh.close()
+        for c in ref.channels:
+            assert np.array_equal(run.channels[c], ref.channels[c]), c
+    assert not np.array_equal(runs[0].channels["car1.body.az"], runs[1].channels["car1.body.az"])
