@@ -43,7 +43,13 @@ __all__ = [
     "mixture_moments",
     "parameter_table",
     "write_parameter_table",
+    "write_variance_split",
+    "SPLIT_KEYS",
 ]
+
+#: The datasets of ``channels/<name>/variance_split/`` (:func:`write_variance_split`): the
+#: total variance and its two parts [unit²].
+SPLIT_KEYS = ("total", "irregularity", "parameters")
 
 #: Point sets of the parameter points of a product design: ``grid``, the tensor product of the
 #: ``m`` midpoints ``(i + ½)/m`` per coordinate (``K = m^d``; in one dimension the midpoint
@@ -232,3 +238,25 @@ def write_parameter_table(writer, plan) -> None:
     writer.set_attrs("parameters/values", settings=";".join(plan.random.settings))
     writer.set_attrs("parameters", design=plan.joint.design, n_irregularity=plan.joint.n_irr,
                      entries=";".join(e.path for e in plan.random.entries))
+
+
+def write_variance_split(writer, plan, histories=None) -> None:
+    """The variance split of every channel of a product design, into the result file.
+
+    ``channels/<name>/variance_split/`` gets ``total``, ``irregularity`` (``E[Var | θ]``) and
+    ``parameters`` (``Var[E | θ]``) ``(n_steps,)`` [unit²] and ``group_mean``,
+    ``group_std`` ``(K, n_steps)`` (:func:`variance_split`), from the samples as stored
+    (``histories(name)`` when the run holds them, else the file's).
+    """
+    for name in plan.channels:
+        x = histories(name) if histories is not None else None
+        if x is None:
+            x = writer.read(f"channels/{name}/samples")
+        split = variance_split(x, plan.probabilities, plan.joint.groups)
+        base = f"channels/{name}/variance_split"
+        for key in SPLIT_KEYS:
+            writer.store(f"{base}/{key}", split[key])
+        writer.store(f"{base}/group_mean", split["group_mean"])
+        writer.store(f"{base}/group_std", np.sqrt(split["group_variance"]))
+        writer.seal(name)  # the channel's checksum now covers the split too
+    writer.flush()

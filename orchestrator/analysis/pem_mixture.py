@@ -14,7 +14,8 @@ quadrature over the parameters.
 
 File: the layout of :func:`orchestrator.analysis.pem.run_pem` (``method = "pem"``) with root
 attributes ``design = "mixture"``, ``parameter_point_set``, ``parameter_points``; per channel
-``mean``, ``std``, ``variance_split/irregularity``, ``variance_split/parameters`` ``(n_steps,)``
+``mean``, ``std``, ``variance_split/total``, ``variance_split/irregularity``,
+``variance_split/parameters`` ``(n_steps,)``
 and ``group_mean``, ``group_std`` ``(K, n_steps)`` (the conditional moments at each parameter
 point); ``parameters/values`` ``(K, n_settings)`` (attribute ``settings``),
 ``parameters/coordinates`` ``(K, n_par)``, ``parameters/group_probabilities`` ``(K,)``.
@@ -150,6 +151,7 @@ def run_pem_mixture(study: Study, *, out: str | Path, n_wavenumbers: int | None 
                 writer.seal(c)
                 writer.swap_statistics(
                     c, {"mean": s["mean"], "std": np.sqrt(s["total"]),
+                        "variance_split/total": s["total"],
                         "variance_split/irregularity": s["irregularity"],
                         "variance_split/parameters": s["parameters"],
                         "group_mean": means[c], "group_std": np.sqrt(variances[c])},

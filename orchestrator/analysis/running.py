@@ -24,7 +24,7 @@ from ..io.filelock import output_lock
 from ..io.results import ResultFileError, ResultWriter, check_resumable
 from ..report.figures import plot_stochastic
 from .model import TrainBridgeFactory
-from .parameters import write_parameter_table
+from .parameters import write_parameter_table, write_variance_split
 from .plan import StochasticPlan
 from .statistics import pdf_steps, write_statistics
 
@@ -248,6 +248,8 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
         computed = write_statistics(writer, plan, sink,
                                     pool=pool if scheduler is None else None,
                                     histories=sink.history)
+        if plan.joint is not None and plan.joint.design == "product":
+            write_variance_split(writer, plan, histories=sink.history)
         outcome.statistics_wall_time = time.perf_counter() - t1
         if computed:
             writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)

@@ -160,6 +160,9 @@ def _read(path: str | Path) -> dict:
                 ch["extreme"]["labels"] = [s for s in str(e["limits"].attrs.get("labels", ""))
                                            .split(";") if s]
                 ch["extreme"]["estimator"] = str(e.attrs.get("estimator", "samples"))
+            if "variance_split" in g:  # random parameters: Var = E[Var | θ] + Var[E | θ]
+                ch["variance_split"] = {k: g["variance_split"][k][()]
+                                        for k in ("total", "irregularity", "parameters")}
             # the figures read only the columns they show (_columns), never the whole histories
             ch["samples"] = f"channels/{name}/samples" if "samples" in g else None
             ch["n_kept"] = int(g["samples"].shape[0]) if "samples" in g else 0
@@ -517,8 +520,58 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         if ch.get("extreme") is not None:
             fig = _extreme_figure(plt, data, name, ch)
             written.append(_save(plt, fig, out / f"{tag}_extreme.png"))
+    split = [n for n, ch in data["channels"].items() if "variance_split" in ch]
+    if split:
+        fig = _variance_split_figure(plt, data, _split_panels(split))
+        written.append(_save(plt, fig, out / "variance_split.png"))
     logger.debug("wrote %d figures to %s", len(written), out)
     return written
+
+
+#: Relative size below which the total variance is taken as zero (the deck before the train
+#: arrives, a smooth run-in): the shares are not drawn there.
+SPLIT_FLOOR = 1e-6
+
+
+def _split_panels(names: list[str]) -> list[str]:
+    """The deck and car-body accelerations among ``names`` (else the first two channels)."""
+    deck = [n for n in names if n.startswith("bridge.") and n.endswith(".mid.az")]
+    body = [n for n in names if n.startswith("car") and n.endswith(".body.az")]
+    return (deck[:1] + body[:1]) or names[:2]
+
+
+def _variance_split_figure(plt, data: dict, names: list[str]):
+    """Stacked shares of the variance along the passage: the parameters' ``Var[E | θ]`` and
+    the irregularity's ``E[Var | θ]``, over the total, one panel per channel, with the total
+    std on a second axis."""
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 3.2 * len(names)), sharex=True,
+                             squeeze=False)
+    x = data["front"]
+    for ax, name in zip(axes[:, 0], names):
+        ch = data["channels"][name]
+        v = ch["variance_split"]
+        total = v["total"]
+        shown = total > SPLIT_FLOOR * max(float(total.max()), np.finfo(float).tiny)
+        safe = np.where(shown, total, 1.0)
+        par = np.where(shown, v["parameters"] / safe, np.nan)
+        irr = np.where(shown, v["irregularity"] / safe, np.nan)
+        ax.fill_between(x, 0.0, par, color="tab:orange", alpha=0.8, lw=0,
+                        label="parameters: Var[E | θ] / Var")
+        ax.fill_between(x, par, par + irr, color="tab:blue", alpha=0.6, lw=0,
+                        label="irregularity: E[Var | θ] / Var")
+        ax.set_ylim(0.0, 1.0)
+        ax.set_ylabel("share of the variance")
+        ax.set_title(_title(name, ch["description"]), fontsize=9)
+        scale, unit = display_unit(ch["unit"])
+        twin = ax.twinx()
+        twin.plot(x, np.sqrt(total) * scale, color="k", lw=0.8, label="std (right axis)")
+        twin.set_ylabel(_with_unit("std", unit))
+        twin.set_ylim(bottom=0.0)
+        handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+        ax.legend(handles=handles, loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel("train front position [m]")
+    fig.tight_layout()
+    return fig
 
 
 def _save(plt, fig, path: Path) -> Path:

@@ -164,3 +164,29 @@ def test_cosim_resets_and_sets_start_values(fmu_dir, tmp_path):
         for c in ref.channels:
             assert np.array_equal(run.channels[c], ref.channels[c]), c
     assert not np.array_equal(runs[0].channels["car1.body.az"], runs[1].channels["car1.body.az"])
+
+
+def test_variance_split_sums_to_the_total_and_matches_the_mixture(files):
+    """The split of the PDEM file sums to its variance to round-off and equals the split of
+    the PEM mixture (``Σ P_k σ_k²`` and ``Σ P_k (μ_k − μ)²`` of the conditional PEMs)."""
+    with h5py.File(files / "pdem.h5") as a, h5py.File(files / "pem.h5") as b:
+        for c in ("bridge.span1.mid.az", "car1.body.az"):
+            s = {k: a["channels"][c]["variance_split"][k][()]
+                 for k in ("total", "irregularity", "parameters")}
+            std = a["channels"][c]["std"][()]
+            assert np.abs(s["irregularity"] + s["parameters"] - s["total"]).max() \
+                <= 1e-13 * s["total"].max()
+            assert np.abs(np.sqrt(s["total"]) - std).max() <= 1e-10 * std.max()
+            # both parts are there (the car body's mean hardly moves with its mass: 1e-4)
+            assert s["parameters"].max() > 1e-5 * s["total"].max()
+            for key in ("irregularity", "parameters"):
+                ref = b["channels"][c]["variance_split"][key][()]
+                assert np.abs(s[key] - ref).max() <= 1e-8 * s["total"].max(), (c, key)
+
+
+def test_variance_split_figure(files, tmp_path):
+    from orchestrator.report.figures import plot_stochastic
+
+    written = plot_stochastic(files / "pdem.h5", tmp_path)
+    assert tmp_path / "variance_split.png" in written
+    assert (tmp_path / "variance_split.png").stat().st_size > 10_000
