@@ -60,6 +60,14 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     The same on 32 samples, the way ``trainbridge pdem --workers 2`` runs them: a
     :class:`pdem.study.WorkerPool` started for the command (start-up included: processes,
     imports, each worker's FMU instances built once). Target ≥ 1.8.
+
+``random_parameters_overhead``
+    Wall time per co-simulation sample of the default study with the four random parameters
+    of ``examples/random/random.toml`` (every sample has other values: the instances are reset
+    and get them as start values) ÷ the same study without them, the same irregularity
+    points, measured in one call alternating the two (median of each). Also the absolute
+    seconds per sample and the Bridge FMU's initialisation (matrices and modes, which it
+    computes at every initialisation) per sample. Target ≤ 1.10.
 """
 
 from __future__ import annotations
@@ -363,6 +371,60 @@ def pem_seconds(fmu_dir=None) -> dict:
             "pem_columns": outcome.n_columns}
 
 
+def random_parameters_overhead(fmu_dir=None, n_samples: int = 4) -> dict:
+    """Cost per co-simulation sample with four random parameters against none (see the
+    module docstring)."""
+    import tomllib
+
+    from orchestrator.analysis.stochastic import DEFAULT_CHANNELS, TrainBridgeFactory
+    from orchestrator.config.study import study_from_dict
+    from orchestrator.coupling.interface import irregularity_model
+    from pdem.points import point_set
+
+    plain = _default_stochastic_study()
+    example = Path(__file__).resolve().parents[1] / "examples" / "random" / "random.toml"
+    section = tomllib.loads(example.read_text())["random"]
+    random = study_from_dict({**plain.data, "random": section})
+    n_irr = irregularity_model(plain).n_dim
+    points, _ = point_set("sobol", n_samples + 1, n_irr + random.random.n_dim, rng=1)
+    models = {"none": TrainBridgeFactory(plain, "cosim", DEFAULT_CHANNELS, fmu_dir)(),
+              "four": TrainBridgeFactory(random, "cosim", DEFAULT_CHANNELS, fmu_dir)()}
+    walls: dict[str, list[float]] = {"none": [], "four": []}
+    init: dict[str, list[float]] = {"none": [], "four": []}
+    try:
+        for key, model in models.items():  # warm-up: instantiation, first-run imports
+            model(points[0] if key == "four" else points[0, :n_irr])
+            bridge = model.engine.system.bridge
+            totals: dict[str, float] = defaultdict(float)
+            _timed(bridge, "initialize", "init", totals)
+            model._bridge_totals = totals
+        for q in range(1, n_samples + 1):
+            for key, model in models.items():
+                before = model._bridge_totals["init"]
+                t0 = time.perf_counter()
+                model(points[q] if key == "four" else points[q, :n_irr])
+                walls[key].append(time.perf_counter() - t0)
+                init[key].append(model._bridge_totals["init"] - before)
+        engine = models["four"].engine
+        fmus = f"{engine.vehicle_plan.label} vehicle FMUs, {engine.bridge_kind} bridge FMU"
+    finally:
+        for model in models.values():
+            model.close()
+    none, four = float(np.median(walls["none"])), float(np.median(walls["four"]))
+    return {
+        "random_parameters_overhead": four / none,
+        "random_parameters_seconds_per_sample": four,
+        "random_parameters_none_seconds_per_sample": none,
+        "random_parameters_bridge_init_seconds": float(np.median(init["four"])),
+        "random_parameters_none_bridge_init_seconds": float(np.median(init["none"])),
+        "random_parameters_overhead_method": (
+            f"default study on the co-simulation ({fmus}), {n_samples} samples each after a "
+            "warm-up, alternating; four random parameters (m_c of every car, k2z of car 3, "
+            "the bridge's damping ratio and EI_y) with other values at every sample, against "
+            "none; median seconds per sample"),
+    }
+
+
 #: Measurement name → function(fmu_dir) → dict of results (merged into the JSON).
 MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "cosim_us_per_step": cosim_us_per_step,
@@ -373,6 +435,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "speedup_2_workers": speedup_2_workers,
     "pem_seconds": pem_seconds,
     "speedup_2_workers_32": speedup_2_workers_32,
+    "random_parameters_overhead": random_parameters_overhead,
 }
 
 

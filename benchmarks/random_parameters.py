@@ -1,0 +1,144 @@
+"""Random train and bridge parameters with the irregularity: the numbers of
+``docs/validation.md``'s section "Random train and bridge parameters".
+
+Run (monolithic engine; every result file is reused if present, so a rerun continues)::
+
+    nice -n 10 python benchmarks/random_parameters.py --results results/random \\
+        --json results/random/numbers.json [--mcs-samples 5000] [--parameter-points 16] \\
+        [--reference-points 4 8 16 32 64] [--workers 2]
+
+The study is ``examples/random/random.toml`` (the default study with the four parameters of
+the example). Steps, each a command of the CLI:
+
+1. ``trainbridge pdem``: the product design, ``--parameter-points K`` (sobol) × the Θ points;
+2. ``trainbridge pem``: the mixture of conditional PEMs on the same ``K`` points (equal to the
+   PDEM to round-off) and on more parameter points (the convergence of the quadrature over
+   the parameters; the largest is the reference);
+3. ``trainbridge mcs --samples N``: Monte Carlo of the joint distribution. The PDEM and the
+   mixtures are compared with it: the mean and std curves in % of the peak (the MCS's own
+   noise beside them: its std's standard error ``≈ σ / √(2N)``), and the 50 / 90 / 99 %
+   quantiles of the maximum over the passage against the MCS's 95 % bootstrap half-width
+   (:func:`orchestrator.analysis.compare.maxima_quantiles`).
+
+At the full size (MCS-5000 on the default study, every sample with its own parameters, so no
+batching) the Monte Carlo alone is about 5000 × 0.6 s on one idle core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "random" / "random.toml"
+CHANNELS = ("bridge.span1.mid.az", "bridge.span1.mid.z", "car1.body.az", "car1.body.z")
+
+logger = logging.getLogger("benchmarks.random_parameters")
+
+
+def _run(argv: list[str]) -> float:
+    from orchestrator.cli.main import main
+
+    t0 = time.perf_counter()
+    code = main(["-q", *argv])
+    if code != 0:
+        raise RuntimeError(f"trainbridge {' '.join(argv)} exited with {code}")
+    return time.perf_counter() - t0
+
+
+def _std_noise(path: Path) -> dict:
+    """The relative standard error of an MCS file's std curve at its peak, ``1/√(2N)``
+    (Gaussian approximation), per channel."""
+    import h5py
+
+    with h5py.File(path) as f:
+        n = int(f.attrs["n_samples"])
+    return {c: 1.0 / np.sqrt(2.0 * n) for c in CHANNELS}
+
+
+def study(results: Path, *, mcs_samples: int, parameter_points: int,
+          reference_points: list[int], workers: int, config: Path = EXAMPLE) -> dict:
+    from orchestrator.analysis.compare import compare_results
+
+    results.mkdir(parents=True, exist_ok=True)
+    common = ["--config", str(config)]
+    channels = ["--channels", ",".join(CHANNELS)]
+    out: dict = {"study": str(config), "channels": list(CHANNELS)}
+    pdem = results / f"pdem_k{parameter_points}.h5"
+    out["pdem_seconds"] = _run(["pdem", *common, *channels, "--workers", str(workers),
+                                "--parameter-points", str(parameter_points),
+                                "--out", str(pdem)])
+    mixtures = {}
+    for k in sorted(set(reference_points) | {parameter_points}):
+        path = results / f"pem_k{k}.h5"
+        if not path.exists():
+            out[f"pem_k{k}_seconds"] = _run(["pem", *common, *channels, "--parameter-points",
+                                             str(k), "--out", str(path)])
+        mixtures[k] = path
+    k_ref = max(mixtures)
+    out["pdem_vs_mixture_same_points"] = compare_results(pdem, mixtures[parameter_points])[
+        "channels"]
+    out["mixture_convergence"] = {
+        k: compare_results(mixtures[k], mixtures[k_ref], allow_same_method=True)["channels"]
+        for k in mixtures if k != k_ref}
+    out["pdem_vs_mixture_reference"] = compare_results(pdem, mixtures[k_ref])["channels"]
+    if mcs_samples:
+        mcs = results / f"mcs_{mcs_samples}.h5"
+        out["mcs_seconds"] = _run(["mcs", *common, *channels, "--workers", str(workers),
+                                   "--samples", str(mcs_samples), "--seed", "1",
+                                   "--out", str(mcs)])
+        summary = compare_results(pdem, mcs)
+        out["pdem_vs_mcs"] = summary["channels"]
+        out["pdem_vs_mcs_maxima"] = summary["maxima"]
+        out["mixture_vs_mcs"] = compare_results(mixtures[k_ref], mcs)["channels"]
+        out["mcs_std_standard_error"] = _std_noise(mcs)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", required=True, type=Path)
+    parser.add_argument("--json", required=True, type=Path)
+    parser.add_argument("--mcs-samples", type=int, default=5000)
+    parser.add_argument("--parameter-points", type=int, default=16)
+    parser.add_argument("--reference-points", type=int, nargs="*", default=[4, 8, 16, 32, 64])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--config", type=Path, default=EXAMPLE,
+                        help="study with [random.parameters] (default: the example)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    numbers = study(args.results, mcs_samples=args.mcs_samples,
+                    parameter_points=args.parameter_points,
+                    reference_points=args.reference_points, workers=args.workers,
+                    config=args.config)
+    args.json.write_text(json.dumps(numbers, indent=2, default=float) + "\n")
+    print(json.dumps(numbers, indent=2, default=float))
+    print(f"wrote {args.json}")
+    return 0
+
+
+def test_random_parameters_study(tmp_path):
+    """The full study (slow: run by hand, numbers in docs/validation.md)."""
+    numbers = study(tmp_path, mcs_samples=5000, parameter_points=16,
+                    reference_points=[4, 8, 16, 32, 64], workers=2)
+    for row in numbers["pdem_vs_mixture_same_points"].values():
+        assert row["mean_deviation"] < 1e-6 and row["std_deviation"] < 1e-6
+    for name, row in numbers["pdem_vs_mcs"].items():
+        assert row["mean_deviation"] <= 0.01, name
+        assert row["std_deviation"] <= max(0.01, 3 * numbers["mcs_std_standard_error"][name])
+    for name, m in numbers["pdem_vs_mcs_maxima"].items():
+        assert all(m["within"]), name
+
+
+if __name__ == "__main__":
+    sys.exit(main())
