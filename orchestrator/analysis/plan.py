@@ -585,6 +585,10 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     draw the points; nothing here computes a sample."""
     check_output_folder(out, "out")
     settings = settings or StochasticSettings()
+    if study.random is None and (settings.parameter_points is not None
+                                 or settings.parameter_point_set is not None):
+        raise StudyError("parameter_points", "and `parameter_point_set` apply to a study with "
+                                             "[random.parameters]")
     engine = engine or study.engine.name
     names = resolve_channels(study, settings.channels)
     study = study.with_overrides({"output.channels": indices.engine_channels(names),

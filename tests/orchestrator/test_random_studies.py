@@ -190,3 +190,11 @@ def test_variance_split_figure(files, tmp_path):
     written = plot_stochastic(files / "pdem.h5", tmp_path)
     assert tmp_path / "variance_split.png" in written
     assert (tmp_path / "variance_split.png").stat().st_size > 10_000
+
+
+def test_parameter_points_need_random_parameters(tmp_path, capsys):
+    (tmp_path / "plain.toml").write_text(RF)
+    for command in ("pdem", "pem"):
+        assert main([command, "--config", str(tmp_path / "plain.toml"), "--parameter-points",
+                     "4", "--out", str(tmp_path / f"{command}.h5")]) == 2
+        assert "--parameter-points" in capsys.readouterr().err
