@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .gpdee import ExtremeValueResult, uniform_grid
+from .tails import GaussianBasis, path_functionals
 
 __all__ = ["gaussian_closure_maxima", "histogram_extreme_value", "weighted_quantiles",
            "bootstrap_quantiles"]
@@ -76,16 +77,9 @@ def gaussian_closure_maxima(samples: ArrayLike, probabilities: ArrayLike, n_path
         raise ValueError(f"n_paths must be a positive integer, got {n_paths!r}")
     if int(chunk) < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
-    mean = p @ x
-    deviations = np.sqrt(p)[:, None] * (x - mean)
-    rng = np.random.default_rng(seed)
-    zeta = rng.standard_normal((int(n_paths), x.shape[0]))  # drawn at once: chunk-independent
-    out = np.empty(int(n_paths))
-    for start in range(0, int(n_paths), int(chunk)):
-        paths = zeta[start:start + int(chunk)] @ deviations
-        paths += mean
-        out[start:start + paths.shape[0]] = np.abs(paths).max(axis=1)
-    return out
+    basis = GaussianBasis({"x": x}, p)
+    return path_functionals(basis, lambda paths: {"x": np.abs(paths["x"]).max(axis=1)},
+                            n_paths, seed=seed, chunk=int(chunk))["x"]
 
 
 def histogram_extreme_value(maxima: ArrayLike, n_grid: int = 201,

@@ -94,9 +94,10 @@ class TrainBridgeFactory:
 
     @classmethod
     def from_plan(cls, plan) -> "TrainBridgeFactory":
-        """The factory of a :class:`~orchestrator.analysis.plan.StochasticPlan`."""
-        return cls(plan.study, plan.engine, plan.channels, plan.settings.fmu_dir,
-                   plan.irregularity_model)
+        """The factory of a :class:`~orchestrator.analysis.plan.StochasticPlan` (its
+        stochastic channels and its basis channels)."""
+        return cls(plan.study, plan.engine, plan.channels + plan.basis_channels,
+                   plan.settings.fmu_dir, plan.irregularity_model)
 
     def __call__(self) -> TrainBridgeModel:
         cls = BatchedTrainBridgeModel if engine_class(self.engine).supports_batch \

@@ -135,8 +135,9 @@ class StochasticSettings:
         Gaussian paths with the points' mean and covariance, exact when the points reproduce the
         covariance, the model is linear and the irregularity Gaussian); ``"auto"``: the closure
         for the random-function representation, whose points reproduce the covariance exactly,
-        else the samples. Derived indices (nonlinear in the irregularity) always use their
-        samples; an MCS always uses its samples.
+        else the samples. Under the closure a derived index (nonlinear in the irregularity)
+        is evaluated on the Gaussian paths of the channels it is computed from
+        (:mod:`orchestrator.analysis.index_tails`); an MCS always uses its samples.
     closure_paths : int
         Gaussian paths of the closure (its own sampling noise is that of an MCS of as many
         samples).
@@ -283,9 +284,15 @@ class StochasticPlan:
     bridge_fmu : str or None
         The bridge FMU the co-simulation runs (``"native"`` or ``"python"``), None without FMUs.
     in_memory : tuple of str
-        The channels whose histories the statistics need (the GPDEE's and the closure's) and
-        that the run keeps in memory for them, as stored (rounded to the file's precision),
-        when the budget leaves room for them; empty: they are read back from the file.
+        The channels whose histories the statistics need (the GPDEE's and the closure's, the
+        basis channels) and that the run keeps in memory for them, as stored (rounded to the
+        file's precision), when the budget leaves room for them; empty: they are read back
+        from the file.
+    basis_channels : tuple of str
+        Recorded inputs of the derived indices that are not stochastic channels themselves,
+        stored for every point under ``basis/<name>/samples`` when the indices' maxima come
+        from the Gaussian paths of their inputs (the closure with derived indices); empty
+        otherwise.
     """
 
     method: str
@@ -308,15 +315,16 @@ class StochasticPlan:
     vehicle_fmu: str | None = None
     bridge_fmu: str | None = None
     in_memory: tuple[str, ...] = ()
+    basis_channels: tuple[str, ...] = ()
 
     @property
     def n_samples(self) -> int:
         return int(self.points.shape[0])
 
     def closure(self, name: str) -> bool:
-        """Whether the channel's maximum is estimated by the Gaussian closure."""
-        return (self.method == "pdem" and self.settings.extreme == "gaussian"
-                and name not in self.index_channels)
+        """Whether the channel's maximum is estimated by the Gaussian closure (a derived
+        index's: evaluated on the Gaussian paths of its inputs, :mod:`.index_tails`)."""
+        return self.method == "pdem" and self.settings.extreme == "gaussian"
 
     def batch_size(self, n_todo: int, n_workers: int) -> int:
         """Samples per task for ``n_todo`` samples on ``n_workers`` (:func:`batch_size`)."""
@@ -500,15 +508,19 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise StudyError("workers", f"must be a positive integer, got {workers!r}")
     n_workers = 1 if scheduler is not None else int(workers)
-    est = estimate(study, n_samples=n, n_dim=model.n_dim, n_channels=len(names),
+    extreme = _extreme_estimator(study, cls, method, settings.extreme)
+    index_channels = tuple(c for c in names if indices.is_index(c))
+    # the indices' inputs stored as a basis for their Gaussian paths (closure only)
+    basis = tuple(c for c in indices.engine_channels(index_channels) if c not in names) \
+        if method == "pdem" and extreme == "gaussian" else ()
+    est = estimate(study, n_samples=n, n_dim=model.n_dim, n_channels=len(names) + len(basis),
                    n_grid=settings.n_grid if method == "pdem" else 0,
                    batch=batch_size(settings.batch_size, cls.supports_batch, n, n_workers),
                    engine=engine, kept=keep, value_bytes=study.output.precision // 8)
     check_budget(est, steps=step_setting(study),
                  samples="points" if method == "pdem" else "samples", out=out)
     points, probabilities, meta = draw()
-    settings = replace(settings, extreme=_extreme_estimator(study, cls, method,
-                                                             settings.extreme))
+    settings = replace(settings, extreme=extreme)
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
@@ -527,9 +539,9 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     meta["keep_samples"] = keep
     catalogue = _catalogue(study)
     densities = _density_channels(method, names, settings)
-    index_channels = tuple(c for c in names if indices.is_index(c))
-    needed = tuple(c for c in names if c in densities or (
-        method == "pdem" and settings.extreme == "gaussian" and c not in index_channels))
+    closure = method == "pdem" and settings.extreme == "gaussian"
+    needed = tuple(c for c in names if c in densities or (closure and c not in index_channels)
+                   ) + basis
     held = len(needed) * n * est.n_instants * (study.output.precision // 8)
     in_memory = needed if est.memory + held <= MEMORY_FRACTION * available_memory() else ()
     return StochasticPlan(
@@ -539,4 +551,5 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
         keep_samples=keep, limits={c: tuple(channel_limits(c, study)) for c in names},
         statistics_key=_statistics_key(method, settings), grid=time_grid(study),
         units={c: (catalogue[c].unit, catalogue[c].description) for c in names},
-        vehicle_fmu=vehicle, bridge_fmu=bridge_kind, in_memory=in_memory)
+        vehicle_fmu=vehicle, bridge_fmu=bridge_kind, in_memory=in_memory,
+        basis_channels=basis)

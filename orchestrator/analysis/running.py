@@ -137,8 +137,8 @@ class RunningStatistics:
             self.maxima[name][index] = indices.peak_over_passage(name, x[None, :])[0]
             if self.hist_steps is not None:
                 self.hist[name].add(x[self.hist_steps])
-            if name in self.held:
-                self.held[name][index] = x
+        for name, held in self.held.items():  # the stochastic and the basis channels
+            held[index] = outputs[name]
         if self.held:
             self.filled[index] = True
         self.pending.append(int(index))
@@ -210,7 +210,7 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
                           time=grid.times, front_position=grid.front_positions,
                           channels=dict(plan.units), n_samples=n, attrs=attrs,
                           resume=not overwrite, precision=study.output.precision,
-                          keep_samples=plan.keep_samples)
+                          keep_samples=plan.keep_samples, basis=plan.basis_channels)
     outcome = StochasticOutcome(path=path, n_samples=n)
     try:
         writer.write_points(plan.points, plan.probabilities)

@@ -5,7 +5,8 @@ statistics of :class:`~orchestrator.analysis.running.RunningStatistics`; for PDE
 density of the channels the plan names (rates by ``numpy.gradient``, solved for the response
 centred on its mean and shifted back, :func:`pdem.gpdee.shift_density`); the extreme value
 over the passage with the Eurocode limits' exceedance probabilities (the points' own maxima
-or, when the plan says so, the Gaussian closure). :func:`write_statistics` swaps each channel's
+or, when the plan says so, the Gaussian closure; a derived index's closure evaluates the index
+on the Gaussian paths of its inputs, :mod:`.index_tails`). :func:`write_statistics` swaps each channel's
 statistics into the file at once and marks it final.
 """
 
@@ -23,6 +24,7 @@ from pdem.study import weighted_moments
 
 from ..coupling import indices
 from ..io.results import ResultWriter
+from .index_tails import index_path_maxima
 from .limits import channel_limits
 from .plan import StochasticPlan, StochasticSettings
 
@@ -44,7 +46,8 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
                        settings: StochasticSettings, *, density: bool, closure: bool,
                        limits: Sequence[tuple[str, float]] | None = None,
                        moments: tuple | None = None,
-                       maxima: np.ndarray | None = None) -> tuple[dict, dict]:
+                       maxima: np.ndarray | None = None,
+                       closure_maxima: np.ndarray | None = None) -> tuple[dict, dict]:
     """Moments, GPDEE density and extreme value of one channel.
 
     Parameters
@@ -67,6 +70,10 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         computed from ``values``).
     maxima : ndarray, shape (n_samples,), optional
         ``max_t |X_q|`` of every sample (default: from ``values``).
+    closure_maxima : ndarray, shape (n_paths,), optional
+        The closure's maxima computed elsewhere (a derived index's, on the Gaussian paths of
+        its inputs: :func:`~orchestrator.analysis.index_tails.index_path_maxima`); default:
+        :func:`pdem.extremes.gaussian_closure_maxima` of ``values``.
 
     Returns
     -------
@@ -102,19 +109,22 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         maxima = indices.peak_over_passage(name, values)
     limits = channel_limits(name) if limits is None else limits
     lim = np.array([v for _, v in limits], dtype=float)
+    attrs["n_runs"] = int(np.asarray(probabilities).size)  # one engine run per sample
     if closure:
-        paths = gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
+        paths = closure_maxima if closure_maxima is not None else \
+            gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
         stats["extreme/closure_maxima"] = paths
-        attrs.update(estimator="gaussian-closure", closure_paths=int(settings.closure_paths))
+        attrs.update(estimator="gaussian-closure", closure_paths=int(paths.size))
         ev = histogram_extreme_value(paths, n_grid=settings.n_grid, margin=settings.margin)
+        exceedance = np.array([float(np.mean(paths > v)) for v in lim])  # the paths' own
     else:
         attrs["estimator"] = "samples"
         ev = extreme_value(maxima, probabilities, n_grid=settings.n_grid, margin=settings.margin,
                            limiter=settings.limiter)
+        exceedance = np.array([ev.exceedance(v) for v in lim])
     stats.update({
         "extreme/maxima": maxima, "extreme/grid": ev.grid, "extreme/pdf": ev.pdf,
-        "extreme/cdf": ev.cdf, "extreme/limits": lim,
-        "extreme/exceedance": np.array([ev.exceedance(v) for v in lim]),
+        "extreme/cdf": ev.cdf, "extreme/limits": lim, "extreme/exceedance": exceedance,
         "extreme/exceedance_samples": np.array(
             [float(probabilities @ (maxima > v)) for v in lim]),
     })
@@ -156,7 +166,7 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
             logger.info("GPDEE %s: %.1f s, up to %d sub-steps per step", name,
                         attrs["gpdee_seconds"], attrs["gpdee_max_substeps"])
         node_attrs = {"extreme": {k: attrs[k] for k in ("mean", "std", "absorbed",
-                                                        "estimator", "closure_paths")
+                                                        "estimator", "closure_paths", "n_runs")
                                   if k in attrs},
                       "extreme/limits": {"labels": ";".join(
                           label for label, _ in plan.limits[name])}}
@@ -164,17 +174,36 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
             node_attrs["pdf"] = {"gpdee_seconds": attrs["gpdee_seconds"]}
         writer.swap_statistics(name, stats, node_attrs, key)
 
+    def history(name: str) -> np.ndarray:
+        values = histories(name) if histories is not None else None
+        if values is None:
+            group = "basis" if name in plan.basis_channels else "channels"
+            values = writer.read(f"{group}/{name}/samples")
+        return values
+
+    # the indices' maxima on the Gaussian paths of their inputs, all at once (same paths)
+    tails = [n for n in names if n in plan.index_channels and plan.closure(n)]
+    index_maxima: dict = {}
+    if tails:
+        t0 = time.perf_counter()
+        inputs = indices.engine_channels(tails)
+        index_maxima = index_path_maxima(
+            tails, {c: history(c) for c in inputs}, plan.probabilities,
+            indices.IndexContext.from_study(plan.study), int(plan.settings.closure_paths))
+        elapsed = time.perf_counter() - t0
+        logger.info("indices on %d Gaussian paths: %.1f s", plan.settings.closure_paths, elapsed)
+        writer.set_attrs(index_tail_seconds=elapsed)
+
     def job(name: str) -> tuple:
         density, closure = name in plan.densities, plan.closure(name)
         values = None
-        if density or closure:
-            values = histories(name) if histories is not None else None
-            if values is None:
-                values = writer.read(f"channels/{name}/samples")
+        if density or (closure and name not in index_maxima):
+            values = history(name)
         run = running.statistics(name, times, front)
         return ((name, values, times, front, plan.probabilities, plan.settings),
                 dict(density=density, closure=closure, limits=plan.limits[name],
-                     moments=run["moments"], maxima=run["maxima"]), run.get("hist", {}))
+                     moments=run["moments"], maxima=run["maxima"],
+                     closure_maxima=index_maxima.get(name)), run.get("hist", {}))
 
     if pool is None or plan.method != "pdem" or len(names) < 2:
         for name in names:

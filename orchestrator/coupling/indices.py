@@ -80,9 +80,11 @@ from .observers import ChannelSpec
 __all__ = [
     "INDEX_SUFFIXES", "WEIGHTINGS", "WHEEL_RADIUS_M", "WINDOW_S", "IndexContext",
     "index_catalogue", "is_index", "index_inputs", "engine_channels", "compute_indices",
+    "wheelset_index",
     "index_limits", "peak_over_passage", "wheel_loads", "derailment_quotient",
     "unloading_ratio", "sperling_gain", "sperling_index", "sperling_of_sine",
-    "weighting_zpk", "weighting_sos", "weighted", "running_rms", "comfort_index",
+    "sperling_weighted", "sperling_of_weighted", "weighting_zpk", "weighting_sos", "weighted",
+    "running_rms", "comfort_index", "comfort_of_weighted",
 ]
 
 #: Nominal rolling radius of the wheels [m]: ICE 3 wheels of 920 mm diameter (new).
@@ -381,13 +383,26 @@ def sperling_index(acc: np.ndarray, dt: float, direction: str,
         ``0.896 (√2 · 100 a_B(t))^{0.3}`` with ``a_B`` the running RMS of the B-weighted
         acceleration in m/s².
     """
+    return sperling_of_weighted(sperling_weighted(acc, dt, direction), dt, window)
+
+
+def sperling_weighted(acc: np.ndarray, dt: float, direction: str) -> np.ndarray:
+    """The acceleration ``(..., n_steps)`` weighted by Sperling's ``B(f)`` (exactly, in the
+    frequency domain, zero-padded to twice the length): the linear part of
+    :func:`sperling_index`."""
     from scipy import fft
 
     acc = np.asarray(acc, dtype=float)
     n = acc.shape[-1]
     nfft = fft.next_fast_len(2 * n)
     gain = sperling_gain(fft.rfftfreq(nfft, dt), direction)
-    weighted_acc = fft.irfft(fft.rfft(acc, nfft, axis=-1) * gain, nfft, axis=-1)[..., :n]
+    return fft.irfft(fft.rfft(acc, nfft, axis=-1) * gain, nfft, axis=-1)[..., :n]
+
+
+def sperling_of_weighted(weighted_acc: np.ndarray, dt: float,
+                         window: float = WINDOW_S) -> np.ndarray:
+    """``0.896 (√2 · 100 a_B(t))^{0.3}`` from the B-weighted acceleration
+    (:func:`sperling_weighted`): the nonlinear part of :func:`sperling_index`."""
     rms = running_rms(weighted_acc, dt, window)
     return 0.896 * (np.sqrt(2.0) * 100.0 * rms) ** 0.3
 
@@ -453,8 +468,16 @@ def comfort_index(ay: np.ndarray, az: np.ndarray, dt: float,
     -------
     ndarray, shape (..., n_steps)
     """
-    ry = running_rms(weighted(ay, "Wd", dt), dt, window)
-    rz = running_rms(weighted(az, "Wb", dt), dt, window)
+    return comfort_of_weighted(weighted(ay, "Wd", dt), weighted(az, "Wb", dt), dt, window)
+
+
+def comfort_of_weighted(ay_wd: np.ndarray, az_wb: np.ndarray, dt: float,
+                        window: float = WINDOW_S) -> np.ndarray:
+    """``6 √(a_y,Wd² + a_z,Wb²)`` of running RMS values from the ``W_d``-weighted lateral and
+    ``W_b``-weighted vertical accelerations (:func:`weighted`): the nonlinear part of
+    :func:`comfort_index`."""
+    ry = running_rms(ay_wd, dt, window)
+    rz = running_rms(az_wb, dt, window)
     return 6.0 * np.sqrt(ry ** 2 + rz ** 2)
 
 
@@ -491,27 +514,8 @@ def compute_indices(names: Sequence[str], histories: Mapping[str, np.ndarray],
         inputs = [np.asarray(histories[c], dtype=float) for c in index_inputs(name)]
         if suffix in ("Q_over_P", "unloading", "Fz_left", "Fz_right", "contact_loss"):
             p_l, p_r = context.wheel_loads(car, *inputs)
-            p0 = context.static_wheel_load[car - 1]
-            if suffix == "Q_over_P":
-                q = 0.5 * np.abs(inputs[1])
-                if context.no_pull:  # a lifted wheel takes no lateral force: the other takes Fy
-                    off_l, off_r = p_l <= 0.0, p_r <= 0.0
-                    q_l = np.where(off_l, 0.0, np.where(off_r, 2.0 * q, q))
-                    q_r = np.where(off_r, 0.0, np.where(off_l, 2.0 * q, q))
-                    out[name] = np.maximum(
-                        np.divide(q_l, p_l, out=np.zeros_like(q_l), where=~off_l),
-                        np.divide(q_r, p_r, out=np.zeros_like(q_r), where=~off_r))
-                else:
-                    out[name] = np.maximum(q / p_l, q / p_r)
-            elif suffix == "unloading":
-                out[name] = (p0 - np.minimum(p_l, p_r)) / p0
-            elif suffix == "Fz_left":
-                out[name] = p_l
-            elif suffix == "Fz_right":
-                out[name] = p_r
-            else:
-                lifted = np.minimum(p_l, p_r) <= LIFT_TOLERANCE * p0
-                out[name] = np.cumsum(lifted, axis=-1) / lifted.shape[-1]
+            out[name] = wheelset_index(suffix, p_l, p_r, inputs[1],
+                                       context.static_wheel_load[car - 1], context.no_pull)
         elif suffix == "lateral_force":
             out[name] = np.abs(inputs[0])
         elif suffix == "sperling_z":
@@ -521,6 +525,44 @@ def compute_indices(names: Sequence[str], histories: Mapping[str, np.ndarray],
         else:
             out[name] = comfort_index(inputs[0], inputs[1], context.dt, context.window)
     return out
+
+
+def wheelset_index(suffix: str, p_l: np.ndarray, p_r: np.ndarray, Fy: np.ndarray,
+                   static_wheel_load: float, no_pull: bool = False) -> np.ndarray:
+    """A wheelset index from its wheel loads and lateral force (:func:`compute_indices`).
+
+    Parameters
+    ----------
+    suffix : {"Q_over_P", "unloading", "Fz_left", "Fz_right", "contact_loss"}
+    p_l, p_r : ndarray, shape (..., n_steps)
+        Left and right wheel loads [N] (:meth:`IndexContext.wheel_loads`).
+    Fy : ndarray, shape (..., n_steps)
+        Wheelset lateral force [N].
+    static_wheel_load : float
+        ``P_0`` [N].
+    no_pull : bool
+        Hertz contact: a lifted wheel takes no lateral force, the other takes all of ``Fy``.
+    """
+    p0 = static_wheel_load
+    if suffix == "Q_over_P":
+        q = 0.5 * np.abs(Fy)
+        if no_pull:  # a lifted wheel takes no lateral force: the other takes Fy
+            off_l, off_r = p_l <= 0.0, p_r <= 0.0
+            q_l = np.where(off_l, 0.0, np.where(off_r, 2.0 * q, q))
+            q_r = np.where(off_r, 0.0, np.where(off_l, 2.0 * q, q))
+            return np.maximum(np.divide(q_l, p_l, out=np.zeros_like(q_l), where=~off_l),
+                              np.divide(q_r, p_r, out=np.zeros_like(q_r), where=~off_r))
+        return np.maximum(q / p_l, q / p_r)
+    if suffix == "unloading":
+        return (p0 - np.minimum(p_l, p_r)) / p0
+    if suffix == "Fz_left":
+        return p_l
+    if suffix == "Fz_right":
+        return p_r
+    if suffix == "contact_loss":
+        lifted = np.minimum(p_l, p_r) <= LIFT_TOLERANCE * p0
+        return np.cumsum(lifted, axis=-1) / lifted.shape[-1]
+    raise ValueError(f"suffix must be a wheelset index of the wheel loads, got {suffix!r}")
 
 
 def index_limits(name: str, context: IndexContext | None = None

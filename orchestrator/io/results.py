@@ -82,6 +82,10 @@ class ResultWriter:
         response's accuracy; the statistics are accumulated in float64 before rounding).
     keep_samples : int, optional
         Store the histories of samples ``0 … keep_samples − 1`` only (default: every sample).
+    basis : sequence of str, optional
+        Further recorded channels whose histories of every sample are stored under
+        ``basis/<name>/samples`` (no statistics; the inputs from which the Gaussian paths of
+        derived indices are formed); :meth:`write_sample` then needs them too.
 
     Examples
     --------
@@ -95,7 +99,8 @@ class ResultWriter:
                  time: np.ndarray, front_position: np.ndarray,
                  channels: Mapping[str, tuple[str, str]], n_samples: int = 1,
                  attrs: Mapping[str, object] | None = None, resume: bool = True,
-                 precision: int = 32, keep_samples: int | None = None):
+                 precision: int = 32, keep_samples: int | None = None,
+                 basis: Sequence[str] = ()):
         import h5py
 
         if precision not in (32, 64):
@@ -118,6 +123,7 @@ class ResultWriter:
         self.n_samples = int(n_samples)
         self.n_instants = time.size
         self.channels = tuple(channels)
+        self.basis = tuple(basis)
         self._t_open = _time.perf_counter()
         if self.path.exists() and resume:
             self._file = h5py.File(self.path, "r+")
@@ -151,6 +157,11 @@ class ResultWriter:
                              chunks=(1, self.n_instants) if keep else None,
                              compression="gzip" if keep else None, shuffle=bool(keep),
                              fletcher32=bool(keep))
+        for name in self.basis:
+            f.create_dataset(f"basis/{name}/samples", shape=(self.n_samples, self.n_instants),
+                             dtype="f4" if precision == 32 else "f8", fillvalue=np.nan,
+                             chunks=(1, self.n_instants), compression="gzip", shuffle=True,
+                             fletcher32=True)
         f.close()
         os.replace(tmp, self.path)  # the complete skeleton appears at once (filelock.py)
         self._file = h5py.File(self.path, "r+")
@@ -173,6 +184,10 @@ class ResultWriter:
         missing = [c for c in self.channels if f"channels/{c}/samples" not in f]
         if missing:
             problems.append(f"it lacks channels {missing}")
+        lacking = [c for c in self.basis if f"basis/{c}/samples" not in f]
+        if lacking:
+            problems.append(f"it lacks the basis histories of {lacking} (written by an "
+                            "older version)")
         if problems:
             f.close()
             raise ResultFileError(f"cannot resume {self.path}: " + "; ".join(problems)
@@ -206,9 +221,15 @@ class ResultWriter:
         """
         if not (0 <= index < self.n_samples):
             raise IndexError(f"sample index must be in [0, {self.n_samples}), got {index}")
-        missing = [c for c in self.channels if c not in channels]
+        missing = [c for c in self.channels + self.basis if c not in channels]
         if missing:
             raise KeyError(f"sample {index} lacks channels {missing}")
+        for name in self.basis:
+            values = np.asarray(channels[name], dtype=float)
+            if values.shape != (self.n_instants,):
+                raise ValueError(f"basis channel {name}: shape {values.shape}, expected "
+                                 f"({self.n_instants},)")
+            self._file[f"basis/{name}/samples"][index] = values
         for name in self.channels:
             values = np.asarray(channels[name], dtype=float)
             if values.shape != (self.n_instants,):

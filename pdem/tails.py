@@ -1,0 +1,161 @@
+"""Exact Gaussian sample paths of several jointly Gaussian responses, and functionals of them.
+
+Why. When weighted points reproduce the mean and every covariance of a linear response exactly
+(:mod:`pdem.extremes`), they reproduce the *cross*-covariances between any two such responses
+too: discrete orthogonality holds for every product of two coefficients, whichever response
+and instant each one multiplies. Under a Gaussian excitation the responses ``X_c(t)``,
+``c = 1 … C``, are then jointly the Gaussian process
+
+    X̃_c(t) = m_c(t) + Σ_q ζ_q √P_q (X_{c,q}(t) − m_c(t)),    ζ_q ~ N(0, 1) independent,
+
+with the *same* ``ζ`` for every ``c``: the weighted deviations ``√P_q (X_{c,q} − m_c)`` are a
+basis, and a batch of exact sample paths of every response is one matrix product per response,
+with no model run. Any functional of the responses — a nonlinear index computed from several
+of them, its maximum over time — is evaluated on those paths, so its distribution carries only
+the paths' sampling noise (that of a Monte Carlo of as many samples), whatever the functional.
+
+:class:`GaussianBasis` holds the basis; :func:`path_functionals` draws ``n_paths`` paths in
+chunks and returns the functional's values. The point ``q`` itself is the path with
+``ζ = e_q / √P_q`` (:meth:`GaussianBasis.point_coefficients`), which checks a functional of the
+paths against its direct evaluation on the points' own histories.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["GaussianBasis", "standard_normal_coefficients", "path_functionals"]
+
+
+def _check_probabilities(p: NDArray, n_points: int) -> None:
+    if p.shape != (n_points,):
+        raise ValueError(f"probabilities must have shape ({n_points},), got {p.shape}")
+    if np.any(p < 0) or not np.isclose(p.sum(), 1.0, rtol=0, atol=1e-9):
+        raise ValueError("probabilities must be non-negative and sum to 1")
+
+
+class GaussianBasis:
+    """The weighted mean and deviations of several responses on the same points.
+
+    Parameters
+    ----------
+    samples : mapping of str to array_like, each shape (n_points, n_steps_c)
+        Histories ``X_{c,q}(t)`` of every response ``c`` on the same points (any float type;
+        the basis is held in float64). The step counts may differ between responses.
+    probabilities : array_like, shape (n_points,)
+        ``P_q``, non-negative, summing to 1.
+    dtype : {numpy.float64, numpy.float32}
+        Precision of the paths: the mean and deviations are computed in float64 and stored
+        in ``dtype``; float32 halves the matrix products' cost, with a relative round-off of
+        about 1e-7 of each response's level.
+    """
+
+    def __init__(self, samples: Mapping[str, ArrayLike], probabilities: ArrayLike,
+                 dtype=np.float64):
+        if not samples:
+            raise ValueError("samples must hold at least one response")
+        p = np.asarray(probabilities, dtype=float)
+        self.mean: dict[str, NDArray] = {}
+        self.deviations: dict[str, NDArray] = {}
+        root = None
+        for name, values in samples.items():
+            x = np.asarray(values, dtype=float)
+            if x.ndim != 2:
+                raise ValueError(f"samples[{name!r}] must be (n_points, n_steps), got {x.shape}")
+            if root is None:
+                _check_probabilities(p, x.shape[0])
+                root = np.sqrt(p)[:, None]
+            elif x.shape[0] != p.size:
+                raise ValueError(f"samples[{name!r}] has {x.shape[0]} points, the others "
+                                 f"{p.size}")
+            mean = p @ x
+            self.mean[name] = mean.astype(dtype)
+            self.deviations[name] = (root * (x - mean)).astype(dtype)
+        self.probabilities = p
+        self.dtype = np.dtype(dtype)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.probabilities.size)
+
+    def paths(self, zeta: ArrayLike) -> dict[str, NDArray]:
+        """Sample paths ``m_c + ζ · basis_c`` of every response.
+
+        Parameters
+        ----------
+        zeta : array_like, shape (n_paths, n_points)
+            Coefficients (independent standard normals for Gaussian paths).
+
+        Returns
+        -------
+        dict of str to ndarray, each shape (n_paths, n_steps_c), of the basis' ``dtype``
+        """
+        z = np.atleast_2d(np.asarray(zeta, dtype=self.dtype))
+        if z.shape[1] != self.n_points:
+            raise ValueError(f"zeta must have {self.n_points} columns, got {z.shape[1]}")
+        out = {}
+        for name, dev in self.deviations.items():
+            x = z @ dev
+            x += self.mean[name]
+            out[name] = x
+        return out
+
+    def point_coefficients(self, q: int) -> NDArray[np.float64]:
+        """The ``ζ`` whose path is point ``q``'s own history: ``e_q / √P_q``, shape (n_points,)."""
+        if self.probabilities[q] <= 0:
+            raise ValueError(f"point {q} has probability 0: no path reproduces it")
+        zeta = np.zeros(self.n_points)
+        zeta[q] = 1.0 / np.sqrt(self.probabilities[q])
+        return zeta
+
+
+def standard_normal_coefficients(n_paths: int, n_points: int, seed: int = 0) -> NDArray:
+    """The ``ζ`` of ``n_paths`` Gaussian paths, shape (n_paths, n_points), drawn at once from
+    :func:`numpy.random.default_rng` (``seed``), so that they do not depend on the chunking."""
+    if isinstance(n_paths, bool) or int(n_paths) != n_paths or n_paths < 1:
+        raise ValueError(f"n_paths must be a positive integer, got {n_paths!r}")
+    return np.random.default_rng(seed).standard_normal((int(n_paths), int(n_points)))
+
+
+def path_functionals(basis: GaussianBasis,
+                     functional: Callable[[dict[str, NDArray]], Mapping[str, ArrayLike]],
+                     n_paths: int, seed: int = 0, chunk: int = 500) -> dict[str, NDArray]:
+    """Scalar functionals of ``n_paths`` exact Gaussian paths of the basis' responses.
+
+    Parameters
+    ----------
+    basis : GaussianBasis
+    functional : callable
+        Takes a dict of paths (response name → ndarray ``(n, n_steps_c)``, as
+        :meth:`GaussianBasis.paths`) and returns a mapping of output name → ndarray ``(n,)``,
+        one value per path (e.g. the maximum over time of an index computed from the paths).
+    n_paths : int
+        Paths, ``>= 1``.
+    seed : int
+        Seed of :func:`standard_normal_coefficients` (same seed, same values, for any chunk).
+    chunk : int
+        Paths formed at once (memory ``chunk · Σ_c n_steps_c`` values of the basis' dtype,
+        plus the functional's own).
+
+    Returns
+    -------
+    dict of str to ndarray, each shape (n_paths,)
+    """
+    if int(chunk) < 1:
+        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+    zeta = standard_normal_coefficients(n_paths, basis.n_points, seed)
+    out: dict[str, NDArray] = {}
+    for start in range(0, zeta.shape[0], int(chunk)):
+        rows = zeta[start:start + int(chunk)]
+        for name, values in functional(basis.paths(rows)).items():
+            v = np.asarray(values, dtype=float)
+            if v.shape != (rows.shape[0],):
+                raise ValueError(f"functional output {name!r} must have shape "
+                                 f"({rows.shape[0]},), got {v.shape}")
+            if name not in out:
+                out[name] = np.empty(zeta.shape[0])
+            out[name][start:start + rows.shape[0]] = v
+    return out
