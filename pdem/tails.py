@@ -18,16 +18,24 @@ the paths' sampling noise (that of a Monte Carlo of as many samples), whatever t
 chunks and returns the functional's values. The point ``q`` itself is the path with
 ``ζ = e_q / √P_q`` (:meth:`GaussianBasis.point_coefficients`), which checks a functional of the
 paths against its direct evaluation on the points' own histories.
+
+Small exceedance probabilities of a response, ``P(max_t |X̃(t)| > level)`` down to 1e-6 and
+below, come from :func:`first_excursion_probability` (importance sampling with the closed-form
+design points of the linear Gaussian paths) at a few thousand path evaluations;
+:func:`exceedance_by_paths` is the plain Monte Carlo of as many paths as one asks, in chunks of
+fresh coefficients, the reference it is checked against.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GaussianBasis", "standard_normal_coefficients", "path_functionals"]
+__all__ = ["GaussianBasis", "standard_normal_coefficients", "path_functionals",
+           "ExceedanceEstimate", "first_excursion_probability", "exceedance_by_paths"]
 
 
 def _check_probabilities(p: NDArray, n_points: int) -> None:
@@ -159,3 +167,131 @@ def path_functionals(basis: GaussianBasis,
                 out[name] = np.empty(zeta.shape[0])
             out[name][start:start + rows.shape[0]] = v
     return out
+
+
+@dataclass(frozen=True)
+class ExceedanceEstimate:
+    """A probability ``P(max_t |X(t)| > level)`` with its 95 % interval.
+
+    Attributes
+    ----------
+    probability : float
+    low, high : float
+        The 95 % interval (normal approximation of the estimator's own sampling error, from the
+        sample variance of its terms; clipped at 0 and 1).
+    n_samples : int
+        Path evaluations the estimate rests on.
+    method : str
+    cov : float
+        Coefficient of variation of the estimate (its standard error over itself).
+    """
+
+    probability: float
+    low: float
+    high: float
+    n_samples: int
+    method: str
+    cov: float
+
+
+def _interval(terms: NDArray, method: str) -> ExceedanceEstimate:
+    n = terms.size
+    p = float(terms.mean())
+    se = float(terms.std(ddof=1) / np.sqrt(n)) if n > 1 else float("inf")
+    return ExceedanceEstimate(p, max(0.0, p - 1.96 * se), min(1.0, p + 1.96 * se), int(n),
+                              method, se / p if p > 0 else float("inf"))
+
+
+def first_excursion_probability(basis: GaussianBasis, name: str, level: float,
+                                n_samples: int = 2000, seed: int = 0,
+                                two_sided: bool = True) -> ExceedanceEstimate:
+    """``P(max_t |X̃(t)| > level)`` of a response's exact Gaussian paths, by importance sampling
+    of the first excursion (Au & Beck, Prob. Eng. Mech. 16, 2001).
+
+    The paths are ``X̃(t) = m(t) + ζ · d(t)`` with ``ζ ~ N(0, I)`` (:class:`GaussianBasis`).
+    The failure event is the union of the elementary events ``E_j = {s X̃(t) > level}`` over
+    the instants ``t`` and the sides ``s = ±1``: half-spaces ``ζ · u_j > β_j`` with
+    ``u_j = s d(t)/‖d(t)‖``, ``β_j = (level − s m(t))/‖d(t)‖`` and ``P(E_j) = Φ(−β_j)``, each
+    with its design point ``β_j u_j`` in closed form. The samples come from the mixture of
+    the standard normal conditioned on each ``E_j``, weighted by ``P(E_j)``; with
+    ``n(ζ)`` the number of elementary events a sample lies in (at least one),
+
+        P = (Σ_j Φ(−β_j)) · E_q[1 / n(ζ)],
+
+    exactly, and the estimate is the sample mean with its standard error. Its coefficient of
+    variation stays of order ``1/√n_samples`` however small ``P`` is (the terms lie between
+    ``Σ_j Φ(−β_j) / J`` and ``Σ_j Φ(−β_j)``).
+
+    Parameters
+    ----------
+    basis : GaussianBasis
+    name : str
+        The response of ``basis``.
+    level : float
+        The threshold (in the response's unit), above the mean's largest ``|m(t)|``.
+    n_samples : int
+        Samples (each one path evaluation), ``>= 2``.
+    seed : int
+    two_sided : bool
+        ``max_t |X̃|`` (both sides, the default) or ``max_t X̃``.
+
+    Returns
+    -------
+    ExceedanceEstimate
+    """
+    from scipy.special import log_ndtr, ndtr, ndtri
+
+    if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < 2:
+        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+    mean = np.asarray(basis.mean[name], dtype=float)
+    dev = np.asarray(basis.deviations[name], dtype=float)
+    sides = (1.0, -1.0) if two_sided else (1.0,)
+    if np.max(np.abs(mean) if two_sided else mean) >= level:
+        raise ValueError(f"level must exceed the mean response's largest "
+                         f"{'|m(t)|' if two_sided else 'm(t)'} (the event is then certain at "
+                         f"that instant), got {level!r}")
+    sigma = np.sqrt(np.sum(dev * dev, axis=0))
+    live = sigma > 0  # instants with no randomness cannot exceed (the mean does not)
+    u = np.concatenate([s * dev[:, live] / sigma[live] for s in sides], axis=1)
+    beta = np.concatenate([(level - s * mean[live]) / sigma[live] for s in sides])
+    log_pj = log_ndtr(-beta)
+    total = float(np.exp(log_pj).sum())
+    rng = np.random.default_rng(seed)
+    weights = np.exp(log_pj - log_pj.max())
+    j = rng.choice(beta.size, size=int(n_samples), p=weights / weights.sum())
+    z = rng.standard_normal((int(n_samples), dev.shape[0]))
+    tail = ndtr(-beta[j]) * rng.random(int(n_samples))
+    v = -ndtri(np.maximum(tail, np.finfo(float).tiny))  # N(0, 1) beyond β_j
+    uj = u[:, j].T
+    z += (v - np.sum(z * uj, axis=1))[:, None] * uj      # ζ · u_j = v exactly
+    reach = z @ u - beta                                  # > 0: in E_j
+    counts = np.count_nonzero(reach > 0, axis=1)
+    counts[counts == 0] = 1  # only by round-off at the boundary of the sampled E_j
+    return _interval(total / counts, "importance sampling of the first excursion")
+
+
+def exceedance_by_paths(basis: GaussianBasis, name: str, level: float, n_paths: int,
+                        seed: int = 0, chunk: int = 20000,
+                        two_sided: bool = True) -> ExceedanceEstimate:
+    """``P(max_t |X̃(t)| > level)`` by plain Monte Carlo of ``n_paths`` exact Gaussian paths.
+
+    The coefficients are drawn chunk by chunk, each chunk from its own child of
+    ``SeedSequence(seed)`` (memory: one chunk of paths; 10⁷ paths never exist at once). The
+    interval is the normal approximation of the binomial count (exceedances ``k``:
+    ``p ± 1.96 √(p(1 − p)/n)``); with ``k = 0`` it is ``[0, 3/n]`` (the rule of three).
+    """
+    if isinstance(n_paths, bool) or int(n_paths) != n_paths or n_paths < 1:
+        raise ValueError(f"n_paths must be a positive integer, got {n_paths!r}")
+    n_chunks = -(-int(n_paths) // int(chunk))
+    hits = 0
+    for k, child in enumerate(np.random.SeedSequence(seed).spawn(n_chunks)):
+        rows = min(int(chunk), int(n_paths) - k * int(chunk))
+        zeta = np.random.default_rng(child).standard_normal((rows, basis.n_points))
+        x = basis.paths(zeta.astype(basis.dtype, copy=False))[name]
+        peak = np.abs(x).max(axis=1) if two_sided else x.max(axis=1)
+        hits += int(np.count_nonzero(peak > level))
+    p = hits / int(n_paths)
+    half = 1.96 * np.sqrt(p * (1 - p) / int(n_paths))
+    return ExceedanceEstimate(p, max(0.0, p - half), p + half if hits else 3.0 / int(n_paths),
+                              int(n_paths), "Monte Carlo of exact Gaussian paths",
+                              float(np.sqrt((1 - p) / hits)) if hits else float("inf"))

@@ -93,3 +93,84 @@ def test_bad_input_is_named():
     basis = GaussianBasis({"x": np.eye(3)}, np.full(3, 1 / 3))
     with pytest.raises(ValueError, match="shape"):
         path_functionals(basis, lambda d: {"bad": d["x"]}, 10)
+
+
+# -- small exceedance probabilities ----------------------------------------------------------
+
+
+def test_first_excursion_of_a_random_phase_cosine_is_rayleigh(toy):
+    """``max_t |ξ₁ cos t + ξ₂ sin t|`` over a period is Rayleigh: ``P(> 5) = e^{−12.5}``
+    = 3.73e-6, which plain Monte Carlo would need some 10⁸ paths to resolve to 5 %. The
+    discrete grid (3601 instants) lowers the maximum by at most a factor ``cos(π/3600)``, a
+    change of ``P`` below 1e-5 of itself."""
+    from pdem.tails import first_excursion_probability
+
+    basis, _ = toy
+    exact = np.exp(-12.5)
+    est = first_excursion_probability(basis, "x1", 5.0, n_samples=2000, seed=1)
+    se = est.cov * est.probability
+    assert abs(est.probability - exact) <= 3 * se, (est, exact)  # -2.2 se with this seed
+    assert est.cov < 0.05 and est.n_samples == 2000
+
+
+def test_first_excursion_of_independent_instants():
+    """Four independent standard normal instants (five random-function points): ``P(max |ξ_i|
+    > a) = 1 − (1 − 2Φ(−a))⁴`` — the union of nearly disjoint events, where the count
+    correction ``1/n(ζ)`` matters little, and one-sided ``1 − (1 − Φ(−a))⁴``."""
+    from pdem.tails import first_excursion_probability
+
+    theta = -np.pi + 2 * np.pi * (np.arange(5) + 0.5) / 5
+    xi = np.stack([_cas(theta), _cas(-theta), _cas(2 * theta), _cas(-2 * theta)], axis=1)
+    basis = GaussianBasis({"x": xi}, np.full(5, 0.2))
+    for a, two in ((4.0, True), (4.5, False)):
+        tail = stats.norm.sf(a)
+        exact = 1 - (1 - (2 if two else 1) * tail) ** 4
+        est = first_excursion_probability(basis, "x", a, n_samples=2000, seed=2, two_sided=two)
+        # a sample in two events has probability ~Φ(−a)², never met in 2000 samples: then
+        # every term is Σ_j P(E_j) and the sample variance is 0; the estimate is within the
+        # inclusion–exclusion bound Σ_{i<j} P(E_i) P(E_j) of the exact value
+        n_events = 4 * (2 if two else 1)
+        pairs = n_events * (n_events - 1) / 2 * tail ** 2
+        assert abs(est.probability - exact) <= 3 * est.cov * est.probability + pairs, \
+            (a, est, exact)
+
+
+def test_first_excursion_with_a_mean_against_direct_monte_carlo(toy):
+    """With a deterministic mean ``0.8 sin 3t`` added the design points move off the
+    symmetric ones. Reference: a Monte Carlo of 10⁶ paths ``ξ₁ cos t + ξ₂ sin t + m(t)`` drawn
+    directly (no basis; 721 instants), ``P ≈ 2.5e-3`` with its binomial standard error; and the
+    basis' own plain paths (:func:`exceedance_by_paths`, 2·10⁵). Tolerance: 3 combined
+    standard errors."""
+    from pdem.tails import exceedance_by_paths, first_excursion_probability
+
+    _, samples = toy
+    t = np.linspace(0.0, 2 * np.pi, 721)
+    m = 0.8 * np.sin(3 * t)
+    x1 = samples["x1"][:, ::5]
+    shifted = GaussianBasis({"x": x1 + m}, np.full(5, 0.2))
+    est = first_excursion_probability(shifted, "x", 4.0, n_samples=2000, seed=3)
+    rng = np.random.default_rng(9)
+    hits, n = 0, 0
+    for _ in range(20):
+        z = rng.standard_normal((50000, 2))
+        x = z[:, [0]] * np.cos(t) + z[:, [1]] * np.sin(t) + m
+        hits += int(np.count_nonzero(np.abs(x).max(axis=1) > 4.0))
+        n += 50000
+    ref, ref_se = hits / n, np.sqrt(hits) / n
+    se = est.cov * est.probability
+    assert 1e-3 < ref < 5e-3
+    assert abs(est.probability - ref) <= 3 * np.hypot(se, ref_se), (est, ref, ref_se)
+    plain = exceedance_by_paths(shifted, "x", 4.0, 200000, seed=0)
+    assert abs(plain.probability - ref) <= 3 * np.hypot(plain.cov * plain.probability, ref_se)
+    assert se < ref_se  # 2000 samples against 10⁶
+
+
+def test_first_excursion_refuses_a_certain_event(toy):
+    from pdem.tails import first_excursion_probability
+
+    basis, _ = toy
+    shifted = GaussianBasis({"x": 3.0 + np.zeros((5, 4))}, np.full(5, 0.2))
+    with pytest.raises(ValueError, match="level must exceed"):
+        first_excursion_probability(shifted, "x", 2.0)
+    with pytest.raises(ValueError, match="n_samples"):
+        first_excursion_probability(basis, "x1", 4.0, n_samples=1)
