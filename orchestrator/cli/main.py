@@ -27,7 +27,8 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "add_study_arguments", "st
 
 #: Modules that register subcommands (in ``--help`` order).
 COMMAND_MODULES: list[str] = ["orchestrator.cli.core", "orchestrator.cli.stochastic",
-                              "orchestrator.cli.sweep", "orchestrator.cli.export"]
+                              "orchestrator.cli.sweep", "orchestrator.cli.export",
+                              "orchestrator.cli.tails"]
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 

@@ -133,3 +133,48 @@ def test_hertz_contact_refuses_the_linear_features():
                                    wheel_radius=0.0, no_pull=True)
     with pytest.raises(ValueError, match="linear"):
         index_features(["car1.wheelset1.unloading"], {}, context)
+
+
+# -- trainbridge exceedance ------------------------------------------------------------------
+
+
+def test_exceedance_command_against_plain_paths(files, capsys):
+    """Importance sampling (2000 path evaluations) against the plain Monte Carlo of 10⁶ paths
+    of the same basis at a level of probability about 1e-3 (some 1300 exceedances, 2.8 % of
+    binomial standard error): within 3 combined standard errors, and the importance
+    sampling's interval the narrower."""
+    with h5py.File(files / "pdem.h5", "r") as f:
+        level = float(np.quantile(f["channels/car1.body.az/extreme/closure_maxima"][()], 0.999))
+    args = ["exceedance", str(files / "pdem.h5"), "--channel", "car1.body.az", "--level",
+            f"{level}"]
+    assert main([*args, "--json", str(files / "is.json")]) == 0
+    assert main([*args, "--method", "paths", "--samples", "1000000", "--json",
+                 str(files / "mc.json")]) == 0
+    assert "95 % interval" in capsys.readouterr().out
+    a = json.loads((files / "is.json").read_text())["estimates"][0]
+    b = json.loads((files / "mc.json").read_text())["estimates"][0]
+    assert 2e-4 < b["probability"] < 5e-3
+    se = np.hypot(a["cov"] * a["probability"], b["cov"] * b["probability"])
+    assert abs(a["probability"] - b["probability"]) <= 3 * se, (a, b)
+    assert a["high"] - a["low"] < b["high"] - b["low"]
+
+
+def test_exceedance_refusals(files, tmp_path, capsys):
+    pdem = str(files / "pdem.h5")
+    for args, text in (
+            ([str(files / "mcs.h5")], "not a PDEM study"),
+            ([pdem, "--channel", "car1.wheelset1.unloading"], "derived index"),
+            ([pdem, "--channel", "car1.body.az", "--level", "0"], "must exceed"),
+            ([pdem, "--channel", "car1.body.az", "--samples", "1"], "--samples")):
+        capsys.readouterr()
+        assert main(["exceedance", *args]) == 2, args
+        assert text in capsys.readouterr().err, args
+    # a Hertz-contact study: the model is not linear, the paths are not Gaussian
+    hertz = tmp_path / "hertz.toml"
+    hertz.write_text(RF + '[contact]\nmodel = "hertz"\n')
+    assert main(["-q", "pdem", "--config", str(hertz), "--engine", "monolithic", "--workers",
+                 "1", "--channels", "car1.body.az", "--out", str(tmp_path / "h.h5")]) == 0
+    capsys.readouterr()
+    assert main(["exceedance", str(tmp_path / "h.h5"), "--channel", "car1.body.az",
+                 "--level", "5"]) == 2
+    assert "Hertz" in capsys.readouterr().err

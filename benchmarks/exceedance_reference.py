@@ -1,0 +1,63 @@
+"""The reference of a small exceedance probability of a PDEM study's channel: plain Monte Carlo
+of exact Gaussian paths of the stored random-function points, against importance sampling of
+the first excursion (``trainbridge exceedance``) on the same file.
+
+Run::
+
+    python benchmarks/exceedance_reference.py PDEM.h5 --channel bridge.span1.mid.az \\
+        --level 0.40 --paths 10000000 --json exceedance_reference.json
+
+Both estimates use the channel's stored histories of the Θ points as the basis of the Gaussian
+paths (:class:`pdem.tails.GaussianBasis`, float32): the reference draws ``--paths`` paths in
+chunks of 20 000 fresh coefficients (:func:`pdem.tails.exceedance_by_paths`, its binomial
+interval), the importance sampling ``--samples`` (:func:`pdem.tails.first_excursion_probability`).
+Heavy: 10⁷ paths of the default study are 10⁷ × 301 × 5978 multiply-adds (tens of minutes on
+one core); run it under ``nice``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from pdem.tails import GaussianBasis, exceedance_by_paths, first_excursion_probability
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("file", help="a PDEM result file of the random-function points")
+    parser.add_argument("--channel", default="bridge.span1.mid.az")
+    parser.add_argument("--level", type=float, required=True)
+    parser.add_argument("--paths", type=int, default=10_000_000)
+    parser.add_argument("--samples", type=int, default=2000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", required=True)
+    args = parser.parse_args(argv)
+    with h5py.File(args.file, "r") as f:
+        basis = GaussianBasis({args.channel: f[f"channels/{args.channel}/samples"][()]},
+                              f["probabilities"][()], dtype=np.float32)
+    t0 = time.perf_counter()
+    est = first_excursion_probability(basis, args.channel, args.level, args.samples,
+                                      seed=args.seed)
+    t1 = time.perf_counter()
+    ref = exceedance_by_paths(basis, args.channel, args.level, args.paths, seed=args.seed + 1)
+    t2 = time.perf_counter()
+    out = {"file": args.file, "channel": args.channel, "level": args.level,
+           "importance_sampling": {**asdict(est), "seconds": t1 - t0},
+           "reference": {**asdict(ref), "seconds": t2 - t1},
+           "is_within_reference_interval": bool(ref.low <= est.probability <= ref.high)}
+    Path(args.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
+    print(json.dumps(out, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
