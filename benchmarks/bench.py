@@ -52,6 +52,12 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     Wall time of ``trainbridge pem`` on the default study (``[track] wavenumbers`` per field, all
     pseudo-excitations in one monolithic batch, file written). Target ≤ 120 s on 2 cores.
 
+``index_tail_seconds``
+    The extra time of the derived indices' exact tails on the default study (car 1's 15
+    indices on 20 000 Gaussian paths of their inputs at the 301 Θ points), beside
+    ``pem_seconds_same_run`` measured in the same call and their ratio. Target ≤ 30 s where
+    ``pem_seconds`` is about 25 s.
+
 ``speedup_2_workers``
     Wall time of 8 co-simulation samples of the default study with 1 worker (in-process) ÷ with
     2 (spawn pool through :func:`pdem.study.run_samples`, pool start-up included). Target ≥ 1.7.
@@ -363,6 +369,46 @@ def pem_seconds(fmu_dir=None) -> dict:
             "pem_columns": outcome.n_columns}
 
 
+def index_tail_seconds(fmu_dir=None, pdem_file=None) -> dict:
+    """The extra time of the derived indices' exact tails on the default study: the 15
+    indices of car 1 on 20 000 Gaussian paths of their inputs
+    (:func:`orchestrator.analysis.index_tails.index_path_maxima`), from the inputs' histories
+    at the 301 Θ points, measured after the runs; with ``pem_seconds`` in the same call, so
+    that the two are measured side by side. The 301 histories come from ``pdem_file`` (a
+    ``trainbridge pdem`` file of the default study, which stores them) or are computed here
+    (301 monolithic runs, not timed). Target ≤ 30 s where ``pem_seconds`` is about 25 s."""
+    import tempfile
+
+    import h5py
+
+    from orchestrator.analysis.index_tails import index_path_maxima
+    from orchestrator.analysis.plan import DEFAULT_INDEX_CHANNELS, StochasticSettings
+    from orchestrator.analysis.stochastic import run_pdem
+    from orchestrator.config.study import load_study
+    from orchestrator.coupling import indices
+
+    study = load_study()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = pdem_file
+        if path is None:
+            path = Path(tmp) / "pdem.h5"
+            run_pdem(study, out=path, engine="monolithic", progress=False,
+                     settings=StochasticSettings(channels=DEFAULT_INDEX_CHANNELS,
+                                                 densities=()))
+        with h5py.File(path, "r") as f:
+            names = [n for n in f["channels"] if indices.is_index(n)]
+            inputs = {c: f[f"basis/{c}/samples"][()] if f"basis/{c}" in f
+                      else f[f"channels/{c}/samples"][()] for c in indices.engine_channels(names)}
+            p = f["probabilities"][()]
+        t0 = time.perf_counter()
+        index_path_maxima(names, inputs, p, indices.IndexContext.from_study(study), 20000)
+        tail = time.perf_counter() - t0
+    pem = pem_seconds(fmu_dir)
+    return {"index_tail_seconds": tail, "index_tail_indices": len(names),
+            "index_tail_paths": 20000, "pem_seconds_same_run": pem["pem_seconds"],
+            "index_tail_over_pem": tail / pem["pem_seconds"]}
+
+
 #: Measurement name → function(fmu_dir) → dict of results (merged into the JSON).
 MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "cosim_us_per_step": cosim_us_per_step,
@@ -373,6 +419,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "speedup_2_workers": speedup_2_workers,
     "pem_seconds": pem_seconds,
     "speedup_2_workers_32": speedup_2_workers_32,
+    "index_tail_seconds": index_tail_seconds,
 }
 
 

@@ -16,6 +16,7 @@ from pdem.extremes import bootstrap_quantiles, weighted_quantiles
 from ..io.results import ResultFileError, flatten_study
 
 __all__ = ["compare_results", "comparison_refusal", "maxima_quantiles", "engine_note",
+           "exceedance_probabilities",
            "COMPARABLE_KEYS", "MAXIMA_QUANTILES", "MAXIMA_TOLERANCE", "ENGINE_GAP"]
 
 #: The co-simulation's own difference from the monolithic engine in the metric of ``compare``
@@ -138,6 +139,55 @@ def maxima_quantiles(result, p_result: np.ndarray, reference,
                            for g in (result, reference)]}
 
 
+def _binomial_interval(k: int, n: float) -> tuple[float, float]:
+    """Clopper–Pearson 95 % interval of ``k`` exceedances in ``n`` (effective) samples."""
+    from scipy.stats import beta
+
+    lo = float(beta.ppf(0.025, k, n - k + 1)) if k > 0 else 0.0
+    hi = float(beta.ppf(0.975, k + 1, n - k)) if k < n else 1.0
+    return lo, hi
+
+
+def _exceedance_estimate(group, probabilities: np.ndarray, limit: float) -> dict:
+    """``P(max > limit)`` of a file's estimate (:func:`_maxima_estimate`) with its 95 %
+    interval: binomial in the number of paths or samples, in the effective sample size
+    ``1/Σ P²`` for weighted points."""
+    values, weights = _maxima_estimate(group, probabilities)
+    p = float(weights @ (values > limit))
+    n_eff = 1.0 / float(weights @ weights)
+    lo, hi = _binomial_interval(int(round(p * n_eff)), n_eff)
+    return {"probability": p, "ci95": [min(lo, p), max(hi, p)],
+            "beyond": int(np.count_nonzero(values > limit)), "n": int(values.size)}
+
+
+def exceedance_probabilities(result, p_result: np.ndarray, reference,
+                             p_reference: np.ndarray) -> list[dict]:
+    """The exceedance probabilities of a channel's limits, result against reference.
+
+    Parameters are those of :func:`maxima_quantiles` (the limits are the result's
+    ``extreme/limits``).
+
+    Returns
+    -------
+    list of dict
+        Per limit: ``label``, ``limit``, ``result`` and ``reference`` (each ``probability``,
+        ``ci95``, ``beyond``, ``n``: :func:`_exceedance_estimate`) and ``within``: the
+        result's probability lies in the reference's 95 % interval.
+    """
+    if "extreme/limits" not in result:
+        return []
+    limits = result["extreme/limits"][()]
+    labels = str(result["extreme/limits"].attrs.get("labels", "")).split(";")
+    out = []
+    for j, limit in enumerate(limits):
+        a = _exceedance_estimate(result, p_result, float(limit))
+        b = _exceedance_estimate(reference, p_reference, float(limit))
+        out.append({"label": labels[j] if j < len(labels) else "", "limit": float(limit),
+                    "result": a, "reference": b,
+                    "within": bool(b["ci95"][0] <= a["probability"] <= b["ci95"][1])})
+    return out
+
+
 def compare_results(pdem_path: str | Path, mcs_path: str | Path,
                     allow_same_method: bool = False) -> dict:
     """Deviations of the mean and std curves of a result from a reference, and their cost ratio.
@@ -149,14 +199,18 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
     methods (:func:`comparison_refusal`).
 
     Where both files hold the maximum over the passage (PEM files do not), the quantiles
-    :data:`MAXIMA_QUANTILES` of it are compared too (:func:`maxima_quantiles`).
+    :data:`MAXIMA_QUANTILES` of it are compared too (:func:`maxima_quantiles`), and the
+    exceedance probabilities of the channel's limits against the reference's 95 % interval
+    (:func:`exceedance_probabilities`).
 
     Returns
     -------
     dict
         ``{"pdem": str, "mcs": str, "result_method": str, "reference_method": str,
         "channels": {name: {"mean_deviation": float, "std_deviation": float}},
-        "maxima": {name: :func:`maxima_quantiles`}, "engines": (str, str),
+        "maxima": {name: :func:`maxima_quantiles`},
+        "exceedance": {name: :func:`exceedance_probabilities`} (channels with limits),
+        "engines": (str, str),
         "engine_note": str or None (:func:`engine_note`),
         "wall_time_pdem": float, "wall_time_mcs": float, "wall_time_ratio": float}``
         (``pdem``/``mcs`` name the result and the reference; ratio = reference / result).
@@ -193,12 +247,16 @@ def compare_results(pdem_path: str | Path, mcs_path: str | Path,
                                       fb[f"channels/{n}"], fb["probabilities"][()])
                   for n in common if "extreme/maxima" in fa[f"channels/{n}"]
                   and "extreme/maxima" in fb[f"channels/{n}"]}
+        exceedance = {n: exceedance_probabilities(fa[f"channels/{n}"], fa["probabilities"][()],
+                                                  fb[f"channels/{n}"], fb["probabilities"][()])
+                      for n in maxima}
         wa = float(fa.attrs.get("wall_time", float("nan")))
         wb = float(fb.attrs.get("wall_time", float("nan")))
         methods = (str(fa.attrs.get("method", "run")), str(fb.attrs.get("method", "run")))
         engines = (str(fa.attrs.get("engine", "")), str(fb.attrs.get("engine", "")))
     return {"pdem": str(pdem_path), "mcs": str(mcs_path), "result_method": methods[0],
             "reference_method": methods[1], "channels": channels, "maxima": maxima,
+            "exceedance": {n: rows for n, rows in exceedance.items() if rows},
             "engines": engines, "engine_note": engine_note(engines),
             "wall_time_pdem": wa, "wall_time_mcs": wb,
             "wall_time_ratio": wb / wa if wa > 0 else float("nan")}

@@ -41,7 +41,11 @@ File layout added to ``docs/interfaces.md``'s (all under the same file):
   extreme-value process (:func:`pdem.gpdee.extreme_value`); ``limits`` ``(n_limits,)`` [unit]
   with attribute ``labels`` (``;``-separated) and ``exceedance`` ``(n_limits,)`` =
   ``P(W > limit)`` from that density, ``exceedance_samples`` ``(n_limits,)`` =
-  ``Σ_q P_q [W_q > limit]``; group attributes ``mean``, ``std``, ``absorbed``.
+  ``Σ_q P_q [W_q > limit]``; group attributes ``mean``, ``std``, ``absorbed``, ``estimator``
+  and ``n_runs``. Under the Gaussian closure also ``closure_maxima`` ``(closure_paths,)``, and
+  ``exceedance`` is the fraction of those paths beyond each limit;
+* PDEM with the closure and derived indices: ``basis/<name>/samples`` ``(n_samples, n_steps)``,
+  the indices' inputs that are not stochastic channels (:mod:`.index_tails`).
 
 The limits whose exceedance is reported are :func:`orchestrator.analysis.limits.channel_limits`.
 """

@@ -132,6 +132,16 @@ def _cmd_compare(args) -> int:
             cells = "  ".join(f"{d:+7.2%} ({t:.2%}){'' if ok else ' !'}" for d, t, ok in
                               zip(row["deviation"], row["tolerance"], row["within"]))
             print(f"{name:<{width}}  {cells}   [{row['estimators'][0]}]")
+    if summary.get("exceedance"):
+        print("exceedance probabilities P(max > limit): result [its 95 % interval] against "
+              "reference [its 95 % interval]; ! = the result outside the reference's interval")
+        for name, rows in summary["exceedance"].items():
+            for r in rows:
+                a, b = r["result"], r["reference"]
+                print(f"{name:<{width}}  > {r['limit']:<9.4g} {a['probability']:.3g} "
+                      f"[{a['ci95'][0]:.2g}, {a['ci95'][1]:.2g}]  against {b['probability']:.3g} "
+                      f"[{b['ci95'][0]:.2g}, {b['ci95'][1]:.2g}] ({b['beyond']} of {b['n']})"
+                      f"{'' if r['within'] else ' !'}  {r['label']}")
     print(f"wall time: {ra} {summary['wall_time_pdem']:.1f} s, {rb} "
           f"{summary['wall_time_mcs']:.1f} s, ratio {rb}/{ra} {summary['wall_time_ratio']:.2f}")
     if args.json:

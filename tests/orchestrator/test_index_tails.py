@@ -115,6 +115,12 @@ def test_index_maxima_agree_with_the_gaussian_mcs(files, capsys):
             paths = a[f"channels/{name}/extreme/closure_maxima"][()]
             mcs = b[f"channels/{name}/extreme/maxima"][()]
             assert stats.ks_2samp(paths, mcs).pvalue > 1e-3, name
+    # the exceedance probabilities of the limits against the MCS's Clopper–Pearson interval:
+    # no sample reaches ΔP/P = 0.6, whose 95 % upper bound from 0 of 3000 is 1 − 0.025^(1/3000)
+    row = summary["exceedance"]["car1.wheelset1.unloading"][0]
+    assert row["limit"] == 0.6 and row["result"]["probability"] == 0.0 and row["within"]
+    assert row["reference"]["ci95"][1] == pytest.approx(1 - 0.025 ** (1 / 3000), rel=1e-9)
+    assert all(r["within"] for rows in summary["exceedance"].values() for r in rows)
 
 
 def test_the_points_own_maxima_of_the_indices_are_measurably_off(files):
