@@ -60,8 +60,10 @@ def main(argv=None) -> int:
     # the instants that can matter, and the union bound of the others
     mean = np.asarray(basis.mean[args.channel], dtype=float)
     sigma = np.sqrt(np.sum(np.asarray(basis.deviations[args.channel], dtype=float) ** 2, 0))
-    sigma = np.where(sigma > 0, sigma, np.inf)
-    beta = np.stack([(args.level - mean) / sigma, (args.level + mean) / sigma])
+    live = sigma > 0  # an instant without randomness cannot exceed (the mean does not)
+    beta = np.full((2, sigma.size), np.inf)
+    beta[0, live] = (args.level - mean[live]) / sigma[live]
+    beta[1, live] = (args.level + mean[live]) / sigma[live]
     keep_event = beta < beta.min() + args.margin
     keep = keep_event.any(axis=0)
     bound = float(np.sum(ndtr(-beta[:, ~keep])))

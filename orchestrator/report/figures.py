@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..coupling.indices import peak_over_passage
+from ..coupling.indices import is_index, peak_over_passage
 from ..io.export import slice_positions
 
 logger = logging.getLogger(__name__)
@@ -406,7 +406,9 @@ def _extreme_figure(plt, data: dict, name: str, ch: dict):
         weights = np.full(values.size, 1.0 / values.size)
         what = "Gaussian paths"
         estimator = (f"Gaussian closure: {values.size} Gaussian paths with the mean and "
-                     f"covariance of the {ev['maxima'].size} points")
+                     f"covariance of the {ev['maxima'].size} points"
+                     + (", the index evaluated on the paths of its inputs" if is_index(name)
+                        else ""))
     else:
         values = np.asarray(ev["maxima"], dtype=float)
         weights = np.asarray(data["probabilities"], dtype=float)

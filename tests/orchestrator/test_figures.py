@@ -276,7 +276,8 @@ def test_extreme_value_on_the_range_of_its_distribution(rendered, source):
             # every limit is drawn in range or named, with its probability or "not resolved"
             assert text.count("P(max >") == limits.size, (name, text)
             _check_labels(fig, name, f[f"channels/{name}"].attrs["description"])
-    assert estimators == ({"gaussian-closure", "samples"} if source == "pdem" else {"samples"})
+    # a random-function PDEM file's indices, too, come from the closure (paths of their inputs)
+    assert estimators == ({"gaussian-closure"} if source == "pdem" else {"samples"})
 
 
 def test_an_exceedance_resting_on_few_points_is_not_claimed():
