@@ -114,7 +114,8 @@ def test_no_module_outside_the_cli_spells_a_flag():
 
     root = Path(__file__).resolve().parents[2] / "orchestrator"
     flag = re.compile(r"""["']--[a-z]""")
-    parsers = {"main.py", "core.py", "stochastic.py", "sweep.py", "export.py", "__init__.py"}
+    parsers = {"main.py", "core.py", "stochastic.py", "sweep.py", "export.py", "tails.py",
+               "__init__.py"}
     hits = [f"{p.relative_to(root)}:{i}" for p in root.rglob("*.py")
             if "cli" not in p.parts or p.name not in parsers
             for i, line in enumerate(p.read_text().splitlines(), 1) if flag.search(line)]
