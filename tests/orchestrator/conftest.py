@@ -61,3 +61,32 @@ def study_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("study") / "tiny.toml"
     path.write_text(TINY)
     return path
+
+
+#: The channels of the shared Gaussian-reference files: the responses of ``test_closure.py``
+#: and the car-1 indices of ``test_index_tails.py``.
+GAUSSIAN_REFERENCE_CHANNELS = (
+    "bridge.span1.mid.az", "bridge.span1.mid.z", "car1.body.az", "car1.wheelset1.Q_over_P",
+    "car1.wheelset1.unloading", "car1.wheelset3.unloading", "car1.wheelset2.lateral_force",
+    "car1.body.sperling_z", "car1.body.sperling_y", "car1.body.comfort")
+
+
+@pytest.fixture(scope="session")
+def gaussian_reference_files(tmp_path_factory):
+    """The random-function study ``RF`` (``test_pem.py``) as a PDEM with the closure, a PDEM
+    with the points' own maxima and a Gaussian Monte Carlo of 3000 samples (the reference both
+    the closure tests and the indices' path tests check against), once per session."""
+    from orchestrator.cli.main import main
+
+    from .test_pem import RF
+
+    d = tmp_path_factory.mktemp("gaussian_reference")
+    (d / "rf.toml").write_text(RF)
+    common = ["--config", str(d / "rf.toml"), "--engine", "monolithic", "--workers", "1",
+              "--channels", ",".join(GAUSSIAN_REFERENCE_CHANNELS)]
+    assert main(["-q", "pdem", *common, "--out", str(d / "pdem.h5")]) == 0
+    assert main(["-q", "pdem", *common, "--extreme", "samples", "--out",
+                 str(d / "pdem_samples.h5")]) == 0
+    assert main(["-q", "mcs", *common, "--samples", "3000", "--seed", "5", "--batch-size", "500",
+                 "--out", str(d / "mcs.h5")]) == 0
+    return d

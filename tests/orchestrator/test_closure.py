@@ -16,23 +16,14 @@ import pytest
 
 from orchestrator.cli.main import main
 
-from .test_pem import RF
 
 CHANNELS = "bridge.span1.mid.az,bridge.span1.mid.z,car1.body.az"
 
 
-@pytest.fixture(scope="module")
-def rf_files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("closure")
-    (d / "rf.toml").write_text(RF)
-    common = ["--config", str(d / "rf.toml"), "--engine", "monolithic", "--workers", "1",
-              "--channels", CHANNELS]
-    assert main(["-q", "pdem", *common, "--out", str(d / "pdem.h5")]) == 0
-    assert main(["-q", "pdem", *common, "--extreme", "samples", "--out",
-                 str(d / "pdem_samples.h5")]) == 0
-    assert main(["-q", "mcs", *common, "--samples", "3000", "--seed", "5", "--batch-size", "500",
-                 "--out", str(d / "mcs.h5")]) == 0
-    return d
+@pytest.fixture
+def rf_files(gaussian_reference_files):
+    """The shared files of ``conftest.gaussian_reference_files``."""
+    return gaussian_reference_files
 
 
 def test_closure_quantiles_agree_with_the_gaussian_mcs(rf_files, capsys):
@@ -61,7 +52,7 @@ def test_without_the_closure_the_points_own_maxima_are_measurably_off(rf_files):
     from orchestrator.analysis.compare import compare_results
 
     summary = compare_results(rf_files / "pdem_samples.h5", rf_files / "mcs.h5")
-    rows = summary["maxima"]
+    rows = {name: summary["maxima"][name] for name in CHANNELS.split(",")}
     assert all(r["estimators"] == ["samples", "samples"] for r in rows.values())
     worst = max(max(abs(d) / t for d, t in zip(r["deviation"], r["tolerance"]))
                 for r in rows.values())

@@ -33,21 +33,13 @@ from .test_pem import RF
 INDICES = ("car1.wheelset1.Q_over_P", "car1.wheelset1.unloading", "car1.wheelset3.unloading",
            "car1.wheelset2.lateral_force", "car1.body.sperling_z", "car1.body.sperling_y",
            "car1.body.comfort")
-CHANNELS = ",".join(("car1.body.az",) + INDICES)
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("index_tails")
-    (d / "rf.toml").write_text(RF)
-    common = ["--config", str(d / "rf.toml"), "--engine", "monolithic", "--workers", "1",
-              "--channels", CHANNELS]
-    assert main(["-q", "pdem", *common, "--out", str(d / "pdem.h5")]) == 0
-    assert main(["-q", "pdem", *common, "--extreme", "samples", "--out",
-                 str(d / "pdem_samples.h5")]) == 0
-    assert main(["-q", "mcs", *common, "--samples", "3000", "--seed", "5", "--batch-size", "500",
-                 "--out", str(d / "mcs.h5")]) == 0
-    return d
+@pytest.fixture
+def files(gaussian_reference_files):
+    """The shared files of ``conftest.gaussian_reference_files`` (their channels include
+    ``INDICES``)."""
+    return gaussian_reference_files
 
 
 def test_the_file_names_the_estimator_and_the_runs(files):
