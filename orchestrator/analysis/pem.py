@@ -76,6 +76,18 @@ class PemOutcome:
     n_parameter_points: int = 0
 
 
+def check_pem_request(study: Study, out) -> Path:
+    """The result file's path, after the checks every PEM run makes before anything runs: an
+    HDF5 name (``StudyError('out')``) and a study PEM can give exactly (:func:`pem_refusal`)."""
+    path = Path(out)
+    if path.suffix not in (".h5", ".hdf5"):
+        raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
+    refusal = pem_refusal(study)
+    if refusal is not None:
+        raise StudyError(*refusal)
+    return path
+
+
 def pem_refusal(study: Study) -> tuple[str, str] | None:
     """Why PEM cannot give this study's moments exactly, or ``None`` if it can.
 
@@ -195,12 +207,7 @@ def run_pem(study: Study, *, out: str | Path, n_wavenumbers: int | None = None,
                                progress=progress, overwrite=overwrite, **mixture)
     if mixture:
         raise StudyError(next(iter(mixture)), "applies to a study with [random.parameters]")
-    path = Path(out)
-    if path.suffix not in (".h5", ".hdf5"):
-        raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
-    refusal = pem_refusal(study)
-    if refusal is not None:
-        raise StudyError(*refusal)
+    path = check_pem_request(study, out)
     names = resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
     study = study.with_overrides({"output.channels": names, "engine.name": PEM_ENGINE})
     t0 = time.perf_counter()

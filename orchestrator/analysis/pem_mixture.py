@@ -40,7 +40,7 @@ from ..io.filelock import output_lock, temporary_path
 from ..io.results import ResultWriter, check_replaceable
 from .parameters import DEFAULT_PARAMETER_POINTS, mixture_moments
 from .parameters import parameter_points as parameter_point_set_of
-from .pem import PEM_ENGINE, PemOutcome, pem_moments, pem_refusal
+from .pem import PEM_ENGINE, PemOutcome, check_pem_request, pem_moments
 from .plan import DEFAULT_CHANNELS, resolve_channels
 
 logger = logging.getLogger(__name__)
@@ -93,12 +93,7 @@ def run_pem_mixture(study: Study, *, out: str | Path, n_wavenumbers: int | None 
     ``parameter_point_set`` (default ``"grid"`` for one random parameter, ``"sobol"`` for
     more) and its ``seed``: the points of a PDEM product design with the same settings.
     """
-    path = Path(out)
-    if path.suffix not in (".h5", ".hdf5"):
-        raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")
-    refusal = pem_refusal(study)
-    if refusal is not None:
-        raise StudyError(*refusal)
+    path = check_pem_request(study, out)
     random = study.random
     name = parameter_point_set or ("grid" if random.n_dim == 1 else "sobol")
     k = DEFAULT_PARAMETER_POINTS if parameter_points is None else parameter_points
