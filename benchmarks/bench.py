@@ -46,7 +46,8 @@ Measurements (add yours to :data:`MEASUREMENTS`: a name → function returning a
     co-simulation per-run time measured on 3 runs after a warm-up and multiplied by 300 (stated
     in ``gpdee_fraction_method``); the GPDEE input is the 300 samples of that channel computed
     with the monolithic engine, which shares the physics (so the rates that set the GPDEE's
-    sub-step count).
+    sub-step count). Beside it, the same solve with the NumPy stepper, and
+    ``gpdee_compiled_over_numpy``, the compiled stepper's time ÷ NumPy's (``pdem/tvd.c``).
 
 ``pem_seconds``
     Wall time of ``trainbridge pem`` on the default study (``[track] wavenumbers`` per field, all
@@ -209,6 +210,7 @@ def gpdee_fraction(fmu_dir=None, n_points: int = 300, n_runs: int = 3) -> dict:
     from orchestrator.coupling.layout import time_grid
     from orchestrator.analysis.stochastic import TrainBridgeFactory
     from pdem.gpdee import solve
+    from pdem.kernel import kernel_problem
     from pdem.points import point_set
 
     study = _default_stochastic_study()
@@ -229,6 +231,9 @@ def gpdee_fraction(fmu_dir=None, n_points: int = 300, n_runs: int = 3) -> dict:
     t0 = time.perf_counter()
     dens = solve(values, rates, grid.times, prob, n_grid=201)
     t_gpdee = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    solve(values, rates, grid.times, prob, n_grid=201, kernel="numpy")
+    t_numpy = time.perf_counter() - t0
     runs = per_run * n_points
     return {
         "gpdee_fraction": t_gpdee / runs,
@@ -239,6 +244,9 @@ def gpdee_fraction(fmu_dir=None, n_points: int = 300, n_runs: int = 3) -> dict:
             f"measured on {n_runs} runs after a warm-up, extrapolated x {n_points} = "
             f"{runs:.0f} s"),
         "gpdee_seconds_one_channel": t_gpdee,
+        "gpdee_numpy_seconds_one_channel": t_numpy,
+        "gpdee_compiled_over_numpy": t_gpdee / t_numpy,
+        "gpdee_stepper": kernel_problem() or "compiled (pdem/tvd.c)",
         "cosim_seconds_per_run": per_run,
     }
 

@@ -22,11 +22,12 @@ number of equal sub-steps that keeps every point's Courant number within ``cfl``
 rate being interpolated linearly across the analysis step. A Courant number above 1
 is an error, never a warning.
 
-Cost: about 1.9 ms per sub-step for 300 points × 400 nodes on one core (measured),
-so 300 points × 6000 steps take about 23 s when the channel needs 1–2 sub-steps per
-step (content below ~2 Hz at Δt = 1 ms). The sub-step count grows with
-``max|Ẋ| Δt / Δx``: a channel with content at f Hz needs about ``2π f Δt n_grid / 2.4``
-sub-steps per step, so high-frequency acceleration channels cost proportionally more.
+Cost: the sub-step count grows with ``max|Ẋ| Δt / Δx``: a channel with content at f Hz
+needs about ``2π f Δt n_grid / 2.4`` sub-steps per step, so high-frequency acceleration
+channels cost proportionally more. The time loop runs in the compiled stepper of
+:mod:`pdem.kernel` (``tvd.c``: the same arithmetic on each point's support) where a C
+compiler is found, else in :class:`_Stepper` (NumPy, about fifteen passes over every point's
+whole grid per sub-step, ten times slower).
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from .kernel import LIMITER_CODES, kernel_problem, tvd_kernel
 
 logger = logging.getLogger(__name__)
 
@@ -261,6 +264,7 @@ def solve(
     margin: float = 0.1,
     cfl: float = 0.95,
     max_memory_bytes: int = 64 * 2**20,
+    kernel: str = "auto",
 ) -> DensityResult:
     """Solve the GPDEE for one channel and sum over the representative points.
 
@@ -289,6 +293,10 @@ def solve(
         sub-stepped to respect it.
     max_memory_bytes : int
         Bound on the working arrays; points are processed in chunks to respect it.
+    kernel : {"auto", "c", "numpy"}
+        The stepper: the compiled one (:mod:`pdem.kernel`; ``"auto"`` falls back to NumPy
+        where it cannot be built, ``"c"`` requires it) or the NumPy one. Both perform the same
+        arithmetic; the densities differ by the order of the sum over the points.
 
     Returns
     -------
@@ -316,6 +324,7 @@ def solve(
     if not (0.0 < cfl <= 1.0):
         raise ValueError(f"cfl must lie in (0, 1], got {cfl!r}")
     psi = limiter_function(limiter)
+    fn = _stepper_kernel(kernel, limiter)
     g = uniform_grid(x.min(), x.max(), n_grid, margin) if grid is None else _check_grid(grid)
     n_g = g.size
     dx = float(g[1] - g[0])
@@ -336,6 +345,9 @@ def solve(
         amax = np.maximum(np.abs(as_[:, :-1]), np.abs(as_[:, 1:])).max(axis=0)  # (n_steps-1,)
         n_sub = np.maximum(1, np.ceil(amax * dt / (dx * cfl) - 1e-9)).astype(np.int64)
         substeps = np.maximum(substeps, n_sub)
+        if fn is not None:
+            _advance_compiled(fn, stepper.state, as_, n_sub, dt, dx, ps, limiter, pdf, t)
+            continue
         for k in range(n_steps - 1):
             ms = int(n_sub[k])
             lam = dt[k] / ms / dx
@@ -362,6 +374,38 @@ def solve(
         n_pts, n_steps, n_g, int(substeps.max()), absorbed[-1],
     )
     return DensityResult(g, t, pdf, mean, std, absorbed, substeps)
+
+
+def _stepper_kernel(kernel: str, limiter: str):
+    """The compiled stepper for ``kernel`` ("auto", "c", "numpy"), or None for NumPy's."""
+    if kernel not in ("auto", "c", "numpy"):
+        raise ValueError(f"kernel must be 'auto', 'c' or 'numpy', got {kernel!r}")
+    if kernel == "numpy" or limiter.replace("_", "-") not in LIMITER_CODES:
+        return None
+    fn = tvd_kernel()
+    if fn is None and kernel == "c":
+        raise RuntimeError(f"the compiled GPDEE stepper is not available: {kernel_problem()}")
+    return fn
+
+
+def _advance_compiled(fn, state: NDArray, rates: NDArray, n_sub: NDArray, dt: NDArray,
+                      dx: float, prob: NDArray, limiter: str, pdf: NDArray, t: NDArray) -> None:
+    """:func:`solve`'s time loop for one chunk of points in ``tvd.c`` (same arithmetic)."""
+    rates = np.ascontiguousarray(rates, dtype=float)
+    n_sub = np.ascontiguousarray(n_sub, dtype=np.int64)
+    dt = np.ascontiguousarray(dt, dtype=float)
+    prob = np.ascontiguousarray(prob, dtype=float)
+    cmax = np.zeros(1)
+    m, n_steps = rates.shape
+    rc = fn(m, n_steps, state.shape[1] - 4, state.ctypes.data, rates.ctypes.data,
+            n_sub.ctypes.data, dt.ctypes.data, dx, prob.ctypes.data,
+            LIMITER_CODES[limiter.replace("_", "-")], pdf.ctypes.data, cmax.ctypes.data)
+    if rc == -1:
+        raise MemoryError("the compiled GPDEE stepper could not allocate its work buffers")
+    if rc > 0:
+        k = rc - 1
+        raise RuntimeError(f"Courant number {cmax[0]:.6g} > 1 at step {k} (t = {t[k]:g} s): "
+                           "the sub-stepping failed to respect the CFL bound")
 
 
 @dataclass(frozen=True)
