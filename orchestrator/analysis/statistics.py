@@ -245,12 +245,15 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
     # the indices' maxima on the Gaussian paths of their inputs, all at once (same paths)
     tails = [n for n in names if n in plan.index_channels and plan.closure(n)]
     index_maxima: dict = {}
-    if tails:
+
+    def compute_tails() -> None:
+        if not tails:
+            return
         t0 = time.perf_counter()
         inputs = indices.engine_channels(tails)
-        index_maxima = index_path_maxima(
+        index_maxima.update(index_path_maxima(
             tails, {c: history(c) for c in inputs}, plan.probabilities,
-            indices.IndexContext.from_study(plan.study), int(plan.settings.closure_paths))
+            indices.IndexContext.from_study(plan.study), int(plan.settings.closure_paths)))
         elapsed = time.perf_counter() - t0
         logger.info("indices on %d Gaussian paths: %.1f s", plan.settings.closure_paths, elapsed)
         writer.set_attrs(index_tail_seconds=elapsed)
@@ -268,6 +271,7 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
                      closure_maxima=index_maxima.get(name)), run.get("hist", {}))
 
     if pool is None or plan.method != "pdem" or len(names) < 2:
+        compute_tails()
         for name in names:
             args, kwargs, extra = job(name)
             stats, attrs = channel_statistics(*args, **kwargs)
@@ -275,10 +279,21 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
     else:
         import concurrent.futures as cf
 
+        # the workers start on the channels that need no index paths, the GPDEE ones first,
+        # while this process evaluates the indices on their paths
+        first = sorted((n for n in names if n not in tails), key=lambda n: n not in
+                       plan.densities)
         futures = {}
-        for name in names:
+
+        def submit(name: str) -> None:
             args, kwargs, extra = job(name)
             futures[pool.submit(_channel_task, args, kwargs)] = (name, extra)
+
+        for name in first:
+            submit(name)
+        compute_tails()
+        for name in tails:
+            submit(name)
         for fut in cf.as_completed(futures):
             name, extra = futures[fut]
             stats, attrs = fut.result()
