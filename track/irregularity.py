@@ -322,11 +322,13 @@ class HarmonicIrregularity(TrackIrregularity):
         """``evaluate`` at ``x[n, j] = x0[j] + n·dx``, without a cosine per (n, j, component).
 
         ``Σ_i A_i e^{i(Ω_i (x0_j + n dx) + φ_i)} = Σ_i P[n, i] Q[i, j]`` with
-        ``P[n, i] = e^{i Ω_i n dx}`` and ``Q[i, j] = A_i e^{i(Ω_i x0_j + φ_i)}``: one complex matrix
-        product per field (and its derivatives, ``iΩ Q`` and ``−Ω² Q``), ``n_instants·N`` complex
-        exponentials instead of ``2·n_instants·n_positions·N`` trigonometric calls — about ten times
-        faster for 32 wheelsets. The result equals :meth:`evaluate` to round-off (the phase
-        ``Ω n dx`` stays below ~10⁴ rad over a run, so its rounding is ~10⁻¹² rad).
+        ``P[n, i] = e^{i Ω_i n dx}`` and ``Q[i, j] = A_i e^{i(Ω_i x0_j + φ_i)}``: one matrix
+        product per field (and its derivatives, ``iΩ Q`` and ``−Ω² Q``), ``n_instants·N`` cosines
+        and sines instead of ``2·n_instants·n_positions·N`` — about ten times faster for 32
+        wheelsets. Only the real part is wanted, ``Re(P Q) = [cos, sin] · [Re Q; −Im Q]``: a
+        real product of half the complex one's work. The result equals :meth:`evaluate` to
+        round-off (the phase ``Ω n dx`` stays below ~10⁴ rad over a run, so its rounding is
+        ~10⁻¹² rad).
         """
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         m = x0.size
@@ -338,19 +340,25 @@ class HarmonicIrregularity(TrackIrregularity):
             om, a, ph = self.omegas[f], self.amplitudes[f], self.phases[f]
             q = (a * np.exp(1j * ph))[:, None] * np.exp(1j * np.multiply.outer(om, x0))
             qs = np.concatenate([q, (1j * om)[:, None] * q, (-om * om)[:, None] * q], axis=1)
+            qs = np.concatenate([qs.real, -qs.imag])  # (2N, 3m)
+            n = om.size
             for start in range(0, n_instants, chunk):
-                p = np.exp(1j * np.multiply.outer(steps[start:start + chunk], om))
-                z = (p @ qs).real.reshape(-1, 3, m)
+                angle = np.multiply.outer(steps[start:start + chunk], om)
+                cs = np.empty((angle.shape[0], 2 * n))
+                np.cos(angle, out=cs[:, :n])
+                np.sin(angle, out=cs[:, n:])
+                z = (cs @ qs).reshape(-1, 3, m)
                 out[:, f, start:start + chunk] = z.transpose(1, 0, 2)
         if self.modulation is not None and self._active:
             x = x0[None, :] + steps[:, None]
             phi, d1, d2 = self.modulation.evaluate(x)
-            r, r1 = out[0].copy(), out[1].copy()
-            out[0] *= phi
-            out[1] *= phi
-            out[1] += d1 * r
-            out[2] *= phi
-            out[2] += d2 * r + 2.0 * d1 * r1
+            for f in self._active:  # in place, highest derivative first (it needs r and r')
+                r, r1, r2 = out[0, f], out[1, f], out[2, f]
+                r2 *= phi
+                r2 += d2 * r + 2.0 * d1 * r1
+                r1 *= phi
+                r1 += d1 * r
+                r *= phi
         return out[0], out[1], out[2]
 
 

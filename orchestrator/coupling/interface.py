@@ -232,14 +232,14 @@ class WheelRailInterface:
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"irregularity.evaluate returned non-finite {name}")
         v = grid.speed
-        motion = np.empty((grid.n_instants, 9, n_c))
+        motion = np.empty((grid.n_instants, 9, n_c))  # written in place: no temporaries
         motion[:, 0:3] = np.moveaxis(r, 0, 1)
-        motion[:, 3:6] = v * np.moveaxis(r1, 0, 1)
-        motion[:, 6:9] = (v * v) * np.moveaxis(r2, 0, 1)
+        np.multiply(np.moveaxis(r1, 0, 1), v, out=motion[:, 3:6])
+        np.multiply(np.moveaxis(r2, 0, 1), v * v, out=motion[:, 6:9])
         self.motion = motion
         loads = np.empty((grid.n_instants, 3, n_c))
-        loads[:, 0] = -m * motion[:, 6]
-        loads[:, 1] = -j * motion[:, 7]
-        loads[:, 2] = m * motion[:, 8]
+        np.multiply(motion[:, 6], -m, out=loads[:, 0])
+        np.multiply(motion[:, 7], -j, out=loads[:, 1])
+        np.multiply(motion[:, 8], m, out=loads[:, 2])
         self.loads = loads
         logger.debug("irregularity precomputed for %d steps x %d contacts", grid.n_instants, n_c)
