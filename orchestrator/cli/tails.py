@@ -45,7 +45,7 @@ def _cmd_exceedance(args) -> int:
 def register(sub) -> None:
     """Add ``exceedance`` to the ``trainbridge`` parser."""
     p = sub.add_parser(
-        "exceedance", help="small exceedance probabilities of a channel, with a 95 % interval",
+        "exceedance", help="small exceedance probabilities of a channel, with a 95 %% interval",
         formatter_class=_Formatter,
         description="P(max over the passage of |X| > level) of a recorded channel of a PDEM "
                     "result file of the random-function points, from the file alone (no "

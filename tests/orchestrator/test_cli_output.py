@@ -85,3 +85,16 @@ def test_too_few_random_function_points_are_refused(files, tmp_path, capsys):
     assert main([*common, "--points", "12", "--out", str(tmp_path / "c.h5")]) == 0
     with h5py.File(tmp_path / "c.h5", "r") as f:
         assert f["points"].shape[0] == 12 and f.attrs["point_set"] == "theta"
+
+
+def test_every_help_text_prints(capsys):
+    """``trainbridge --help`` and every subcommand's ``--help`` exit 0 with their text: argparse
+    expands ``%`` in help strings, so a bare ``95 %`` once made the top-level help crash."""
+    import argparse
+
+    from orchestrator.cli.main import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for argv in (["--help"], *([name, "--help"] for name in sub.choices)):
+        assert main(argv) == 0, argv
+        assert "usage: trainbridge" in capsys.readouterr().out, argv
