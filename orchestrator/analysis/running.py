@@ -253,10 +253,17 @@ def _run_locked(plan: StochasticPlan, path: Path, *, workers: int, scheduler, fi
         outcome.statistics_wall_time = time.perf_counter() - t1
         if computed:
             writer.set_attrs(statistics_wall_time=outcome.statistics_wall_time)
-    finally:
+    except BaseException:
         writer.close()
         if own_pool:
             pool.close()
-    if figures is not None:
-        outcome.figures = plot_stochastic(path, figures)
+        raise
+    writer.close()
+    try:
+        if figures is not None:  # the channels' figures shared between the workers
+            outcome.figures = plot_stochastic(path, figures,
+                                              pool=pool if scheduler is None else None)
+    finally:
+        if own_pool:
+            pool.close()
     return outcome

@@ -482,7 +482,7 @@ def _extreme_figure(plt, data: dict, name: str, ch: dict):
 
 
 def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | None = None,
-                    slices: np.ndarray | None = None) -> list[Path]:
+                    slices: np.ndarray | None = None, pool=None) -> list[Path]:
     """Write the stochastic figures of a result file.
 
     Parameters
@@ -496,12 +496,36 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
     slices : ndarray, shape (n_slices,), optional
         Train-front positions [m] of the Fig. 8-like densities (default
         :func:`orchestrator.io.export.slice_positions`).
+    pool : pdem.study.WorkerPool, optional
+        Live workers to draw the channels' figures on, a share of the channels each (the
+        file is closed: every worker reads it); default: in this process.
 
     Returns
     -------
     list of Path
-        The files written.
+        The files written, channel by channel in the file's order.
     """
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        names = list(f["channels"])
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    if pool is None or pool.workers < 2 or len(names) < 2:
+        parts = [_plot_channels(path, out_dir, names, mcs, slices, split=True)]
+    else:
+        futures = [pool.submit(_plot_channels, path, out_dir, names[i::pool.workers], mcs,
+                               slices, i == 0) for i in range(pool.workers)]
+        parts = [fut.result() for fut in futures]
+    figures = {key: paths for part in parts for key, paths in part.items()}
+    return [p for key in (*names, None) for p in figures.get(key, [])]
+
+
+def _plot_channels(path: str | Path, out_dir: str | Path, names: list[str],
+                   mcs: str | Path | None, slices: np.ndarray | None,
+                   split: bool) -> dict[str | None, list[Path]]:
+    """The figures of the channels ``names`` of a result file, by channel (and, with
+    ``split``, under ``None`` the variance split of the whole file): :func:`plot_stochastic`'s
+    work, one pool task."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -510,13 +534,14 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
     data = _read(path)
     ref = _read(mcs) if mcs is not None else None
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    for name, ch in data["channels"].items():
+    figures: dict[str | None, list[Path]] = {}
+    for name in names:
+        ch = data["channels"][name]
         if "mean" not in ch:
             logger.warning("%s: channel %s has no statistics yet; skipped", path, name)
             continue
         tag = name.replace(".", "_")
+        written = figures.setdefault(name, [])
         fig, kind = _density_figure(plt, data, name, ch, ref)
         written.append(_save(plt, fig, out / f"{tag}_{kind}.png"))
         if "pdf" in ch and ch.get("samples") is not None \
@@ -526,12 +551,11 @@ def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | Non
         if ch.get("extreme") is not None:
             fig = _extreme_figure(plt, data, name, ch)
             written.append(_save(plt, fig, out / f"{tag}_extreme.png"))
-    split = [n for n, ch in data["channels"].items() if "variance_split" in ch]
-    if split:
-        fig = _variance_split_figure(plt, data, _split_panels(split))
-        written.append(_save(plt, fig, out / "variance_split.png"))
-    logger.debug("wrote %d figures to %s", len(written), out)
-    return written
+    split_names = [n for n, ch in data["channels"].items() if "variance_split" in ch]
+    if split and split_names:
+        fig = _variance_split_figure(plt, data, _split_panels(split_names))
+        figures[None] = [_save(plt, fig, out / "variance_split.png")]
+    return figures
 
 
 #: Relative size below which the total variance is taken as zero (the deck before the train

@@ -286,3 +286,19 @@ def test_an_exceedance_resting_on_few_points_is_not_claimed():
     assert figures._exceedance_text(1 / 301, 1, 301, 301.0, "points").startswith("not resolved")
     text = figures._exceedance_text(0.1, 30, 300, 300.0, "points")
     assert text.startswith("0.1 ± 0.017")
+
+
+def test_figures_drawn_by_two_workers_equal_those_drawn_here(rendered, tmp_path):
+    """``plot_stochastic(pool=...)`` (what ``trainbridge pdem --figures`` does with workers)
+    writes the same files, byte for byte, in the same order as the serial call."""
+    from pdem.study import WorkerPool
+
+    d = rendered["dir"]
+    serial = figures.plot_stochastic(d / "pdem.h5", tmp_path / "serial", mcs=d / "mcs.h5")
+    with WorkerPool(2) as pool:
+        pooled = figures.plot_stochastic(d / "pdem.h5", tmp_path / "pooled", mcs=d / "mcs.h5",
+                                         pool=pool)
+    assert [p.name for p in pooled] == [p.name for p in serial]
+    assert len(serial) >= 13  # density, slices and extreme figures of six channels
+    for a, b in zip(serial, pooled):
+        assert a.read_bytes() == b.read_bytes(), a.name
