@@ -11,9 +11,11 @@ The study is ``examples/random/random.toml`` (the default study with the four pa
 the example). Steps, each a command of the CLI:
 
 1. ``trainbridge pdem``: the product design, ``--parameter-points K`` (sobol) × the Θ points;
-2. ``trainbridge pem``: the mixture of conditional PEMs on the same ``K`` points (equal to the
-   PDEM to round-off) and on more parameter points (the convergence of the quadrature over
-   the parameters; the largest is the reference);
+2. ``trainbridge pem``: the mixture of conditional PEMs on each of ``--reference-points``
+   parameter points (the convergence of the quadrature over the parameters; the largest is
+   the reference; where ``K`` is among them, that mixture equals the PDEM to round-off). A
+   mixture costs 122 monolithic runs per parameter point (one batch each), about a minute
+   per point on the shared machine;
 3. ``trainbridge mcs --samples N``: Monte Carlo of the joint distribution. The PDEM and the
    mixtures are compared with it: the mean and std curves in % of the peak (the MCS's own
    noise beside them: its std's standard error ``≈ σ / √(2N)``), and the 50 / 90 / 99 %
@@ -78,15 +80,16 @@ def study(results: Path, *, mcs_samples: int, parameter_points: int,
                                 "--parameter-points", str(parameter_points),
                                 "--out", str(pdem)])
     mixtures = {}
-    for k in sorted(set(reference_points) | {parameter_points}):
+    for k in sorted(set(reference_points)):
         path = results / f"pem_k{k}.h5"
         if not path.exists():
             out[f"pem_k{k}_seconds"] = _run(["pem", *common, *channels, "--parameter-points",
                                              str(k), "--out", str(path)])
         mixtures[k] = path
     k_ref = max(mixtures)
-    out["pdem_vs_mixture_same_points"] = compare_results(pdem, mixtures[parameter_points])[
-        "channels"]
+    if parameter_points in mixtures:
+        out["pdem_vs_mixture_same_points"] = compare_results(pdem, mixtures[parameter_points])[
+            "channels"]
     out["mixture_convergence"] = {
         k: compare_results(mixtures[k], mixtures[k_ref], allow_same_method=True)["channels"]
         for k in mixtures if k != k_ref}
@@ -99,7 +102,8 @@ def study(results: Path, *, mcs_samples: int, parameter_points: int,
         summary = compare_results(pdem, mcs)
         out["pdem_vs_mcs"] = summary["channels"]
         out["pdem_vs_mcs_maxima"] = summary["maxima"]
-        out["mixture_vs_mcs"] = compare_results(mixtures[k_ref], mcs)["channels"]
+        out["mixture_vs_mcs"] = {k: compare_results(path, mcs)["channels"]
+                                 for k, path in mixtures.items()}
         out["mcs_std_standard_error"] = _std_noise(mcs)
     return out
 

@@ -62,5 +62,6 @@ def test_py_typed_is_package_data():
     text = (DOC.parents[1] / "pyproject.toml").read_text()
     # constraints.txt: the known-good versions `trainbridge info --versions` reads when installed
     assert '"orchestrator" = ["py.typed", "constraints.txt"]' in text
-    assert '"pdem" = ["py.typed"]' in text and '"track" = ["py.typed"]' in text
+    # tvd.c: the GPDEE's compiled stepper, built from the installed source on first use
+    assert '"pdem" = ["py.typed", "tvd.c"]' in text and '"track" = ["py.typed"]' in text
     assert '"orchestrator.config" = ["*.toml"]' in text     # default_study.toml beside study.py

@@ -36,11 +36,15 @@ from __future__ import annotations
 import logging
 import tomllib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..coupling.indices import is_index, peak_over_passage
 from ..io.export import slice_positions
+
+if TYPE_CHECKING:
+    from pdem.study import WorkerPool
 
 logger = logging.getLogger(__name__)
 
@@ -482,7 +486,8 @@ def _extreme_figure(plt, data: dict, name: str, ch: dict):
 
 
 def plot_stochastic(path: str | Path, out_dir: str | Path, mcs: str | Path | None = None,
-                    slices: np.ndarray | None = None, pool=None) -> list[Path]:
+                    slices: np.ndarray | None = None,
+                    pool: WorkerPool | None = None) -> list[Path]:
     """Write the stochastic figures of a result file.
 
     Parameters
