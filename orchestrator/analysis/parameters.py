@@ -26,6 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from pdem.points import point_set
 
@@ -53,8 +54,11 @@ SPLIT_KEYS = ("total", "irregularity", "parameters")
 
 #: Point sets of the parameter points of a product design: ``grid``, the tensor product of the
 #: ``m`` midpoints ``(i + ½)/m`` per coordinate (``K = m^d``; in one dimension the midpoint
-#: rule), or a set of :data:`pdem.points.POINT_SETS`.
-PARAMETER_POINT_SETS = ("grid", "sobol", "gf", "gp", "mc")
+#: rule); ``gauss-hermite``, the tensor product of the ``m``-point Gauss–Hermite rule in each
+#: parameter's standard normal variable ``ξ`` (``u = Φ(ξ)``, ``K = m^d``: the mean and variance
+#: of a response that is a polynomial of degree ≤ ``2m − 1`` in the ``ξ`` are exact); or a set
+#: of :data:`pdem.points.POINT_SETS`.
+PARAMETER_POINT_SETS = ("grid", "gauss-hermite", "sobol", "gf", "gp", "mc")
 
 #: Parameter points of a product design by default.
 DEFAULT_PARAMETER_POINTS = 16
@@ -109,18 +113,30 @@ def parameter_points(name: str, k: int, d: int, seed: int | None = None
     if isinstance(k, bool) or int(k) != k or k < 2:
         raise StudyError("parameter_points", f"must be an integer >= 2, got {k!r}")
     k = int(k)
-    if name == "grid":
+    if name in ("grid", "gauss-hermite"):
         m = round(k ** (1.0 / d))
         if m ** d != k:
-            raise StudyError("parameter_points", f"must be m^{d} for the grid of {d} random "
+            raise StudyError("parameter_points", f"must be m^{d} for the {name} of {d} random "
                                                  f"parameters (e.g. {max(2, m) ** d}), got {k}")
-        axes = (np.arange(m) + 0.5) / m
-        mesh = np.meshgrid(*([axes] * d), indexing="ij")
-        return np.stack([g.ravel() for g in mesh], axis=1), np.full(k, 1.0 / k)
+        if name == "grid":
+            return _product_rule((np.arange(m) + 0.5) / m, np.full(m, 1.0 / m), d)
+        # Gauss–Hermite in the standard normal variable ξ of each parameter, u = Φ(ξ): the
+        # mean and variance of any response linear (or cubic) in the ξ are exact
+        xi, w = np.polynomial.hermite_e.hermegauss(m)
+        return _product_rule(stats.norm.cdf(xi), w / w.sum(), d)
     u, p = point_set(name, k, d, rng=0 if seed is None else seed)  # reproducible: resumable
     if np.any(u <= 0.0) or np.any(u >= 1.0):
         raise StudyError("parameter_point_set", f"{name!r} has coordinates at 0 or 1, where the "
                                                 "inverse CDFs are infinite")
+    return u, p
+
+
+def _product_rule(nodes: np.ndarray, weights: np.ndarray, d: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The tensor product of a one-dimensional rule (nodes in ``(0, 1)``) over ``d`` axes."""
+    u = np.stack([g.ravel() for g in np.meshgrid(*([nodes] * d), indexing="ij")], axis=1)
+    p = np.prod(np.stack([g.ravel() for g in np.meshgrid(*([weights] * d), indexing="ij")],
+                         axis=1), axis=1)
     return u, p
 
 

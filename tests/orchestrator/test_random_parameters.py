@@ -155,3 +155,26 @@ def test_round_trip_through_the_stored_text(tmp_path):
     again = study_from_dict(tomllib.loads(study.stored_toml_text))
     u = np.array([[0.2, 0.4, 0.6, 0.8]])
     assert np.array_equal(again.random.values(u), study.random.values(u))
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_gauss_hermite_parameter_points_integrate_polynomials_in_xi_exactly(m):
+    """The ``gauss-hermite`` product rule: ``E[ξ^j] = 0, 1, 0, 3, 0, 15`` for the standard normal
+    (moments of N(0, 1)) up to degree ``2m − 1``, for every coordinate and the products of two,
+    with probabilities that sum to one; ``K`` not an ``m^d`` is refused, naming the setting."""
+    from scipy import stats
+
+    from orchestrator.analysis.parameters import parameter_points
+
+    u, p = parameter_points("gauss-hermite", m ** 3, 3)
+    assert u.shape == (m ** 3, 3) and np.all((u > 0) & (u < 1))
+    assert p.sum() == pytest.approx(1.0, abs=1e-15)
+    xi = stats.norm.ppf(u)
+    normal_moments = {0: 1.0, 1: 0.0, 2: 1.0, 3: 0.0, 4: 3.0, 5: 0.0}
+    for j in range(2 * m):
+        for c in range(3):
+            assert p @ xi[:, c] ** j == pytest.approx(normal_moments[j], abs=1e-12), (j, c)
+    assert p @ (xi[:, 0] * xi[:, 1]) == pytest.approx(0.0, abs=1e-14)
+    assert p @ (xi[:, 0] ** 2 * xi[:, 2] ** 2) == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(StudyError, match="parameter_points"):
+        parameter_points("gauss-hermite", 10, 3)
