@@ -5,7 +5,7 @@ Run (monolithic engine; every result file is reused if present, so a rerun conti
 
     nice -n 10 python benchmarks/random_parameters.py --results results/random \\
         --json results/random/numbers.json [--mcs-samples 5000] [--parameter-points 16] \\
-        [--reference-points 4 8 16 32 64] [--workers 2]
+        [--reference-points 4 8 16 32 64] [--workers 2] [--mcs-engine cosim]
 
 The study is ``examples/random/random.toml`` (the default study with the four parameters of
 the example). Steps, each a command of the CLI:
@@ -22,8 +22,10 @@ the example). Steps, each a command of the CLI:
    quantiles of the maximum over the passage against the MCS's 95 % bootstrap half-width
    (:func:`orchestrator.analysis.compare.maxima_quantiles`).
 
-At the full size (MCS-5000 on the default study, every sample with its own parameters, so no
-batching) the Monte Carlo alone is about 5000 × 0.6 s on one idle core.
+At the full size every MCS sample has its own parameters, so nothing is batched: the Monte
+Carlo runs on the co-simulation (``--mcs-engine cosim``, 0.35 s a sample on the native FMUs;
+the monolithic engine takes about 2 s a sample alone). Measured: ``docs/validation.md``,
+"Random train and bridge parameters" (MCS-5000 in 1755 s on 2 workers).
 """
 
 from __future__ import annotations
@@ -68,7 +70,8 @@ def _std_noise(path: Path) -> dict:
 
 
 def study(results: Path, *, mcs_samples: int, parameter_points: int,
-          reference_points: list[int], workers: int, config: Path = EXAMPLE) -> dict:
+          reference_points: list[int], workers: int, config: Path = EXAMPLE,
+          mcs_engine: str = "cosim") -> dict:
     from orchestrator.analysis.compare import compare_results
 
     results.mkdir(parents=True, exist_ok=True)
@@ -95,10 +98,10 @@ def study(results: Path, *, mcs_samples: int, parameter_points: int,
         for k in mixtures if k != k_ref}
     out["pdem_vs_mixture_reference"] = compare_results(pdem, mixtures[k_ref])["channels"]
     if mcs_samples:
-        mcs = results / f"mcs_{mcs_samples}.h5"
-        out["mcs_seconds"] = _run(["mcs", *common, *channels, "--workers", str(workers),
-                                   "--samples", str(mcs_samples), "--seed", "1",
-                                   "--out", str(mcs)])
+        mcs = results / f"mcs_{mcs_samples}_{mcs_engine}.h5"
+        out["mcs_seconds"] = _run(["mcs", *common, *channels, "--engine", mcs_engine,
+                                   "--workers", str(workers), "--samples", str(mcs_samples),
+                                   "--seed", "1", "--out", str(mcs)])
         summary = compare_results(pdem, mcs)
         out["pdem_vs_mcs"] = summary["channels"]
         out["pdem_vs_mcs_maxima"] = summary["maxima"]
@@ -117,6 +120,10 @@ def main(argv=None) -> int:
     parser.add_argument("--parameter-points", type=int, default=16)
     parser.add_argument("--reference-points", type=int, nargs="*", default=[4, 8, 16, 32, 64])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--mcs-engine", default="cosim", choices=["cosim", "monolithic"],
+                        help="engine of the Monte Carlo (default cosim: a sample with its own "
+                             "parameters is one run, 0.35 s on the native FMUs against 2 s on "
+                             "the monolithic engine, which batches only shared parameters)")
     parser.add_argument("--config", type=Path, default=EXAMPLE,
                         help="study with [random.parameters] (default: the example)")
     args = parser.parse_args(argv)
@@ -124,7 +131,7 @@ def main(argv=None) -> int:
     numbers = study(args.results, mcs_samples=args.mcs_samples,
                     parameter_points=args.parameter_points,
                     reference_points=args.reference_points, workers=args.workers,
-                    config=args.config)
+                    config=args.config, mcs_engine=args.mcs_engine)
     args.json.write_text(json.dumps(numbers, indent=2, default=float) + "\n")
     print(json.dumps(numbers, indent=2, default=float))
     print(f"wrote {args.json}")
