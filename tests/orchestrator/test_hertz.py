@@ -2,7 +2,7 @@
 
 References: the step rule worked by hand; the car's weight by hand (the bridge's static load);
 the rigid-contact model (the deflection of a smooth crossing, which the contact model hardly
-changes: the issue's independent vertical-plane model measured 0.25 %); the monolithic engine
+changes: an independent vertical-plane model measured 0.25 %); the monolithic engine
 against the co-simulation with the iterative coupling on a lift-off case from a profile file;
 a cubic polynomial (which a not-a-knot cubic spline reproduces exactly).
 """
@@ -97,7 +97,7 @@ def test_bridge_carries_no_wheelset_mass_and_the_whole_weight_under_hertz(fmu_di
 
 def test_smooth_crossing_deflection_as_rigid_contact():
     """The contact hardly moves the deck: peak mid-span deflection of hertz within 0.25 % of
-    rigid (the issue's independent model: 0.25 %), with 1-3 contact iterations a step."""
+    rigid (an independent model: 0.25 %), with 1-3 contact iterations a step."""
     from orchestrator.engines.monolithic import MonolithicEngine
 
     study = load_study(overrides=dict(ONE_SPAN, **{"track.transition_length": 20.0}))
@@ -252,7 +252,7 @@ def test_hertz_run_starts_on_the_rail_under_a_random_irregularity():
 def test_convective_rigid_car_body_as_hertz_and_cosim_refuses_it(tmp_path, capsys):
     """The convective terms are what the Hertz wheelset has by construction (its contact is a
     spring on the displacements): on a smooth one-car crossing the rigid car body's peak
-    acceleration moves to the Hertz model's within 2 % (the issue's independent model: 1.7 %),
+    acceleration moves to the Hertz model's within 2 % (an independent model: 1.7 %),
     from 16 % below it without them; the deflection within 0.1 %."""
     from orchestrator.engines.monolithic import MonolithicEngine
 

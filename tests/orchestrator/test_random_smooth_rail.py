@@ -12,7 +12,7 @@ integrals ``(1/400) Σ W_i`` and ``(1/400) Σ (W_i − m)²``.
 
 PDEM runs the same study with ``[random.parameters]`` on 100 midpoint-rule parameter points
 and solves the GPDEE of the equivalent extreme-value process on 801 nodes. Tolerances: the
-issue's L1 ≤ 0.05 and mean and std to 0.5 %. The study is short to keep this CI-sized: one
+target L1 ≤ 0.05 and mean and std to 0.5 %. The study is short to keep this CI-sized: one
 trailer over one 32 m span at 250 km/h, 2 ms steps, no free-vibration tail (the maximum
 deflection comes under the moving car).
 """
