@@ -19,7 +19,9 @@ returns the maxima of ``n_paths`` such paths (a matrix product per chunk of path
 run). Their own sampling noise is that of a Monte Carlo of ``n_paths`` samples; it is the only
 approximation when the points are exact, the model is linear and the excitation Gaussian. For a
 nonlinear model, or a non-Gaussian excitation, the closure is wrong by construction and the
-sample maxima (``extreme_value`` of :mod:`pdem.gpdee` on them) are the estimate.
+sample maxima (``extreme_value`` of :mod:`pdem.gpdee` on them) are the estimate. With random
+parameters on a product design the response is Gaussian given the parameters only: the closure
+is then a mixture, one Gaussian process per parameter point (``groups``).
 
 :func:`weighted_quantiles` and :func:`bootstrap_quantiles` give the quantiles of a weighted
 sample and a Monte Carlo sample's percentile-bootstrap interval, as a comparison of two
@@ -36,14 +38,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .gpdee import ExtremeValueResult, uniform_grid
-from .tails import GaussianBasis, path_functionals
+from .tails import GaussianBasis, mixture_path_functionals, path_functionals
 
 __all__ = ["gaussian_closure_maxima", "histogram_extreme_value", "weighted_quantiles",
            "bootstrap_quantiles"]
 
 
 def gaussian_closure_maxima(samples: ArrayLike, probabilities: ArrayLike, n_paths: int,
-                            seed: int = 0, chunk: int = 1000) -> NDArray[np.float64]:
+                            seed: int = 0, chunk: int = 1000,
+                            groups: ArrayLike | None = None) -> NDArray[np.float64]:
     """``max_t |X̃(t)|`` of Gaussian paths with the weighted mean and covariance of ``samples``.
 
     Parameters
@@ -60,11 +63,16 @@ def gaussian_closure_maxima(samples: ArrayLike, probabilities: ArrayLike, n_path
         result does not depend on ``chunk``).
     chunk : int
         Paths formed at once (memory ``8 · chunk · n_steps`` bytes).
+    groups : array_like of int, shape (n_points,), optional
+        The points' mixture components (the parameter points of a product design with random
+        parameters): each component is a Gaussian process of its own, with the weighted
+        moments of its points, and the paths are a sample of the mixture
+        (:func:`pdem.tails.mixture_path_functionals`). Default: one Gaussian process.
 
     Returns
     -------
     ndarray, shape (n_paths,)
-        The maxima over the steps of ``|X̃|``, in the unit of ``samples``.
+        The maxima over the steps of ``|X̃|``, in the unit of ``samples``, equally weighted.
     """
     x = np.asarray(samples, dtype=float)
     p = np.asarray(probabilities, dtype=float)
@@ -77,9 +85,14 @@ def gaussian_closure_maxima(samples: ArrayLike, probabilities: ArrayLike, n_path
         raise ValueError(f"n_paths must be a positive integer, got {n_paths!r}")
     if int(chunk) < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
-    basis = GaussianBasis({"x": x}, p)
-    return path_functionals(basis, lambda paths: {"x": np.abs(paths["x"]).max(axis=1)},
-                            n_paths, seed=seed, chunk=int(chunk))["x"]
+    def peak(paths: dict) -> dict:
+        return {"x": np.abs(paths["x"]).max(axis=1)}
+
+    if groups is not None:
+        return mixture_path_functionals({"x": x}, p, groups, peak, n_paths, seed=seed,
+                                        chunk=int(chunk))["x"]
+    return path_functionals(GaussianBasis({"x": x}, p), peak, n_paths, seed=seed,
+                            chunk=int(chunk))["x"]
 
 
 def histogram_extreme_value(maxima: ArrayLike, n_grid: int = 201,

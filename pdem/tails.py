@@ -19,6 +19,15 @@ chunks and returns the functional's values. The point ``q`` itself is the path w
 ``ζ = e_q / √P_q`` (:meth:`GaussianBasis.point_coefficients`), which checks a functional of the
 paths against its direct evaluation on the points' own histories.
 
+With random parameters the response is Gaussian only *given* the parameters: a product design
+(parameter points ``θ_k`` with probabilities ``P_k``, each with the exact irregularity points)
+makes it a mixture of those Gaussian processes, ``F(w) = Σ_k P_k F_k(w)``.
+:func:`mixture_path_functionals` draws each path from one parameter point's own basis (the
+point's samples, their probabilities over ``P_k``), ``n_k`` paths of point ``k``
+(:func:`group_path_counts`), so that the paths are a sample of the mixture; the only
+approximation beyond the paths' noise is the quadrature over the parameters, as for the
+mixture's moments.
+
 Small exceedance probabilities of a response, ``P(max_t |X̃(t)| > level)`` down to 1e-6 and
 below, come from :func:`first_excursion_probability` (importance sampling with the closed-form
 design points of the linear Gaussian paths) at a few thousand path evaluations;
@@ -35,7 +44,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["GaussianBasis", "standard_normal_coefficients", "path_functionals",
-           "ExceedanceEstimate", "first_excursion_probability", "exceedance_by_paths"]
+           "group_path_counts", "mixture_path_functionals", "ExceedanceEstimate",
+           "first_excursion_probability", "exceedance_by_paths"]
 
 
 def _check_probabilities(p: NDArray, n_points: int) -> None:
@@ -167,6 +177,83 @@ def path_functionals(basis: GaussianBasis,
                 out[name] = np.empty(zeta.shape[0])
             out[name][start:start + rows.shape[0]] = v
     return out
+
+
+def group_path_counts(group_probabilities: ArrayLike, n_paths: int,
+                      seed: int = 0) -> NDArray[np.int64]:
+    """How many of ``n_paths`` paths each mixture component gets: systematic sampling.
+
+    The ``n_paths`` positions ``(i + u) / n_paths``, ``u`` uniform on ``[0, 1)`` (drawn from
+    ``default_rng(seed)``), fall into the cumulative probabilities ``P_1, P_1 + P_2, …``; the
+    count of component ``k`` is ``⌊n P_k⌋`` or ``⌈n P_k⌉``, with expectation ``n P_k`` exactly.
+    Equally weighted paths are then an unbiased sample of the mixture, with less noise than
+    independent draws of the component (no multinomial spread of the counts).
+
+    Returns
+    -------
+    ndarray of int, shape (K,)
+        Summing to ``n_paths``.
+    """
+    p = np.asarray(group_probabilities, dtype=float)
+    _check_probabilities(p, p.size)
+    if isinstance(n_paths, bool) or int(n_paths) != n_paths or n_paths < 1:
+        raise ValueError(f"n_paths must be a positive integer, got {n_paths!r}")
+    n = int(n_paths)
+    u = np.random.default_rng(seed).random()
+    edges = np.concatenate([[0.0], np.cumsum(p)]) * n - u
+    counts = np.diff(np.clip(np.ceil(edges), 0, n).astype(np.int64))
+    counts[-1] += n - counts.sum()  # the last edge is n - u up to round-off
+    return counts
+
+
+def mixture_path_functionals(samples: Mapping[str, ArrayLike], probabilities: ArrayLike,
+                             groups: ArrayLike,
+                             functional: Callable[[dict[str, NDArray]], Mapping[str, ArrayLike]],
+                             n_paths: int, seed: int = 0, chunk: int = 500,
+                             dtype=np.float64) -> dict[str, NDArray]:
+    """:func:`path_functionals` of a mixture of Gaussian processes, one per group of points.
+
+    Group ``k`` (the points with ``groups == k``, e.g. those of one parameter point) is a basis
+    of its own (:class:`GaussianBasis` of its samples, with probabilities ``P_q / P_k``, where
+    ``P_k`` is the group's total); it gets :func:`group_path_counts` ``n_k`` of the paths,
+    its coefficients drawn from ``default_rng([seed, k])``.
+
+    Parameters
+    ----------
+    samples : mapping of str to array_like, each shape (n_points, n_steps_c)
+    probabilities : array_like, shape (n_points,)
+        Non-negative, summing to 1.
+    groups : array_like of int, shape (n_points,)
+        Each point's group, ``0 … K − 1``, every group with positive probability.
+    functional, n_paths, seed, chunk, dtype
+        As :func:`path_functionals` and :class:`GaussianBasis`.
+
+    Returns
+    -------
+    dict of str to ndarray, each shape (n_paths,)
+        The paths of group 0 first, then group 1, …; equally weighted.
+    """
+    p = np.asarray(probabilities, dtype=float)
+    g = np.asarray(groups)
+    _check_probabilities(p, p.size)
+    if g.shape != p.shape or not np.issubdtype(g.dtype, np.integer) or g.min() < 0:
+        raise ValueError(f"groups must be non-negative integers of shape {p.shape}, got "
+                         f"{g.dtype} {g.shape}")
+    pk = np.bincount(g, weights=p)
+    if np.any(pk <= 0):
+        raise ValueError(f"every group 0 … {pk.size - 1} must hold points of positive "
+                         f"probability; group {int(np.argmin(pk))} has {pk.min()}")
+    counts = group_path_counts(pk / pk.sum(), n_paths, seed)
+    parts: list[dict[str, NDArray]] = []
+    for k, n_k in enumerate(counts):
+        if n_k == 0:
+            continue
+        rows = g == k
+        basis = GaussianBasis({c: np.asarray(x)[rows] for c, x in samples.items()},
+                              p[rows] / pk[k], dtype=dtype)
+        parts.append(path_functionals(basis, functional, int(n_k), seed=[seed, k],
+                                      chunk=chunk))
+    return {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
 
 
 @dataclass(frozen=True)

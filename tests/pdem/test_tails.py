@@ -11,6 +11,11 @@ orthogonality). Two responses built on them have closed-form functionals when th
   standard normals, ``P(max ≤ x) = Φ(x)²`` — only if the paths reproduce the *cross*-covariance
   of the two responses (zero) as well as their own.
 
+A mixture of two such processes, ``b_k X₁`` with probability ``P_k`` (the points scaled by
+``b_k``, one group each, as the parameter points of a product design), has the maximum
+``P(max > r) = Σ_k P_k exp(−r²/(2 b_k²))``; the single Gaussian process with the mixture's
+pooled covariance, ``exp(−r²/(2 Σ_k P_k b_k²))``, is not it.
+
 Tolerances: binomial, 4 standard errors of a probability estimated from 20 000 paths.
 """
 
@@ -21,7 +26,8 @@ import pytest
 from scipy import stats
 
 from pdem.extremes import gaussian_closure_maxima
-from pdem.tails import GaussianBasis, path_functionals, standard_normal_coefficients
+from pdem.tails import (GaussianBasis, group_path_counts, mixture_path_functionals,
+                        path_functionals, standard_normal_coefficients)
 
 N_PATHS = 20000
 
@@ -93,6 +99,69 @@ def test_bad_input_is_named():
     basis = GaussianBasis({"x": np.eye(3)}, np.full(3, 1 / 3))
     with pytest.raises(ValueError, match="shape"):
         path_functionals(basis, lambda d: {"bad": d["x"]}, 10)
+
+
+# -- mixtures of Gaussian processes (random parameters) ---------------------------------------
+
+SCALES, WEIGHTS = np.array([1.0, 3.0]), np.array([0.7, 0.3])
+
+
+def _mixture(toy):
+    """The points of ``b_k X₁`` for both groups: samples, probabilities ``P_k / 5``, groups."""
+    _, samples = toy
+    x = np.concatenate([b * samples["x1"] for b in SCALES])
+    p = np.repeat(WEIGHTS / 5, 5)
+    return x, p, np.repeat([0, 1], 5)
+
+
+def test_mixture_closure_is_the_mixture_of_rayleighs(toy):
+    x, p, groups = _mixture(toy)
+    w = gaussian_closure_maxima(x, p, N_PATHS, seed=5, groups=groups)
+    pooled = gaussian_closure_maxima(x, p, N_PATHS, seed=5)
+    for r in (1.0, 3.0, 6.0):
+        exact = float(WEIGHTS @ np.exp(-r * r / (2 * SCALES ** 2)))
+        assert _binomial_ok(np.mean(w > r), exact), r
+    # the one Gaussian process of the pooled covariance misses the tail: at r = 6,
+    # exp(-36 / 6.8) = 0.005 against the mixture's 0.041
+    exact = float(WEIGHTS @ np.exp(-18.0 / SCALES ** 2))
+    assert _binomial_ok(np.mean(pooled > 6.0), np.exp(-36.0 / (2 * WEIGHTS @ SCALES ** 2)))
+    assert not _binomial_ok(np.mean(pooled > 6.0), exact)
+
+
+def test_mixture_paths_per_group_and_functionals_of_two_responses(toy):
+    _, samples = toy
+    x = {c: np.concatenate([b * samples[c] for b in SCALES]) for c in ("x1", "x2")}
+    p, groups = np.repeat(WEIGHTS / 5, 5), np.repeat([0, 1], 5)
+    v = mixture_path_functionals(x, p, groups, lambda d: {
+        "v": np.maximum(d["x1"][:, 0], d["x2"][:, 0])}, N_PATHS, seed=6, chunk=777)["v"]
+    for y in (-1.0, 0.5, 2.0):
+        exact = float(WEIGHTS @ stats.norm.cdf(y / SCALES) ** 2)
+        assert _binomial_ok(np.mean(v <= y), exact), y
+    # the first 0.7 n paths are group 0's, unit-scale: their spread is that of N(0, 1)'s max
+    n0 = round(WEIGHTS[0] * N_PATHS)
+    assert abs(np.std(v[:n0]) - np.std(v[n0:]) / 3) < 0.05
+
+
+def test_group_counts_are_systematic():
+    p = np.array([0.1, 0.25, 0.0, 0.65])
+    for seed in range(20):
+        counts = group_path_counts(p, 1003, seed)
+        assert counts.sum() == 1003
+        assert np.all(np.abs(counts - 1003 * p) < 1.0)  # floor or ceil of n P_k
+    # the expectation is n P_k exactly: over u, the mean count of a group with n P_k = 0.3
+    mean = np.mean([group_path_counts([0.3, 0.7], 1, seed)[0] for seed in range(4000)])
+    assert abs(mean - 0.3) < 4 * np.sqrt(0.21 / 4000)
+
+
+def test_mixture_bad_groups_are_named(toy):
+    x, p, groups = _mixture(toy)
+    f = lambda d: {"m": d["x"].max(axis=1)}  # noqa: E731
+    with pytest.raises(ValueError, match="groups"):
+        mixture_path_functionals({"x": x}, p, groups[:-1], f, 10)
+    with pytest.raises(ValueError, match="group 1"):
+        mixture_path_functionals({"x": x}, p, groups * 2, f, 10)
+    with pytest.raises(ValueError, match="n_paths"):
+        group_path_counts([0.5, 0.5], 0)
 
 
 # -- small exceedance probabilities ----------------------------------------------------------
