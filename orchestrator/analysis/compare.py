@@ -51,7 +51,8 @@ def _relative_deviation(a: np.ndarray, b: np.ndarray) -> float:
 COMPARABLE_KEYS: tuple[str, ...] = ("engine.*", "output.*", "coupling.*", "track.seed",
                                     "track.representation", "track.n_components",
                                     "track.partition", "track.placement", "track.wavenumbers",
-                                    "track.wavenumber_spacing")
+                                    "track.wavenumber_spacing", "random.parameter_points",
+                                    "random.parameter_point_set")
 
 
 def comparison_refusal(result_path: str | Path, reference_path: str | Path,

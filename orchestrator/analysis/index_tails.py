@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from pdem.tails import GaussianBasis, path_functionals
+from pdem.tails import GaussianBasis, mixture_path_functionals, path_functionals
 
 from ..coupling import indices
 
@@ -129,7 +129,8 @@ def indices_from_features(names: Sequence[str], features: Mapping[str, np.ndarra
 
 def index_path_maxima(names: Sequence[str], histories: Mapping[str, np.ndarray],
                       probabilities: np.ndarray, context: indices.IndexContext,
-                      n_paths: int, seed: int = 0, chunk: int = 200) -> dict[str, np.ndarray]:
+                      n_paths: int, seed: int = 0, chunk: int = 200,
+                      groups: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The extreme value over the passage of every index on ``n_paths`` exact Gaussian paths.
 
     Parameters
@@ -145,17 +146,24 @@ def index_path_maxima(names: Sequence[str], histories: Mapping[str, np.ndarray],
         As :func:`pdem.tails.path_functionals` (with the seed of the stored channels'
         closure, :func:`pdem.extremes.gaussian_closure_maxima`, the paths are the same
         Gaussian paths of the whole response).
+    groups : ndarray of int, shape (n_points,), optional
+        The points' parameter points with random parameters: the inputs are then a mixture of
+        Gaussian processes, one per parameter point (:func:`pdem.tails.mixture_path_functionals`,
+        as the stored channels' closure).
 
     Returns
     -------
     dict of str to ndarray, each shape (n_paths,)
         :func:`~orchestrator.coupling.indices.peak_over_passage` of each index on each path.
     """
-    basis = GaussianBasis(index_features(names, histories, context), probabilities,
-                          dtype=np.float32)
+    features = index_features(names, histories, context)
 
     def maxima(paths: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         values = indices_from_features(names, paths, context)
         return {n: indices.peak_over_passage(n, values[n]) for n in names}
 
-    return path_functionals(basis, maxima, n_paths, seed=seed, chunk=chunk)
+    if groups is not None:
+        return mixture_path_functionals(features, probabilities, groups, maxima, n_paths,
+                                        seed=seed, chunk=chunk, dtype=np.float32)
+    return path_functionals(GaussianBasis(features, probabilities, dtype=np.float32), maxima,
+                            n_paths, seed=seed, chunk=chunk)

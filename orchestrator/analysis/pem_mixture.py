@@ -88,15 +88,17 @@ def run_pem_mixture(study: Study, *, out: str | Path, n_wavenumbers: int | None 
     """``trainbridge pem`` on a study with ``[random.parameters]``: the mixture of PEMs.
 
     Parameters are those of :func:`orchestrator.analysis.pem.run_pem`, and
-    ``parameter_points`` ``K`` (default
+    ``parameter_points`` ``K`` (default the study's ``[random] parameter_points``, else
     :data:`~orchestrator.analysis.parameters.DEFAULT_PARAMETER_POINTS`),
-    ``parameter_point_set`` (default ``"grid"`` for one random parameter, ``"sobol"`` for
-    more) and its ``seed``: the points of a PDEM product design with the same settings.
+    ``parameter_point_set`` (default the study's, else ``"grid"`` for one random parameter,
+    ``"sobol"`` for more) and its ``seed``: the points of a PDEM product design with the same settings.
     """
     path = check_pem_request(study, out)
     random = study.random
-    name = parameter_point_set or ("grid" if random.n_dim == 1 else "sobol")
-    k = DEFAULT_PARAMETER_POINTS if parameter_points is None else parameter_points
+    name = parameter_point_set or random.parameter_point_set \
+        or ("grid" if random.n_dim == 1 else "sobol")
+    k = parameter_points if parameter_points is not None else random.parameter_points
+    k = DEFAULT_PARAMETER_POINTS if k is None else k
     u, pu = parameter_point_set_of(name, k, random.n_dim, seed)
     names = resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
     study = study.with_overrides({"output.channels": names, "engine.name": PEM_ENGINE})

@@ -137,7 +137,9 @@ class StochasticSettings:
         Gaussian paths with the points' mean and covariance, exact when the points reproduce the
         covariance, the model is linear and the irregularity Gaussian); ``"auto"``: the closure
         for the random-function representation, whose points reproduce the covariance exactly,
-        else the samples. Under the closure a derived index (nonlinear in the irregularity)
+        else the samples; with ``[random.parameters]`` on the product design, a mixture of
+        closures, one per parameter point (``closure_paths`` in all, shared in proportion to
+        the points' probabilities). Under the closure a derived index (nonlinear in the irregularity)
         is evaluated on the Gaussian paths of the channels it is computed from
         (:mod:`orchestrator.analysis.index_tails`). ``"control-variate"`` (a Hertz-contact
         study, MCS or PDEM on points drawn from the irregularity's distribution; the
@@ -151,11 +153,12 @@ class StochasticSettings:
         samples).
     parameter_points : int, optional
         With ``[random.parameters]`` on the ``theta`` points: the parameter points ``K`` of the
-        product design (:mod:`.parameters`; default
-        :data:`~orchestrator.analysis.parameters.DEFAULT_PARAMETER_POINTS`).
+        product design (:mod:`.parameters`; default the study's ``[random] parameter_points``,
+        else :data:`~orchestrator.analysis.parameters.DEFAULT_PARAMETER_POINTS`).
     parameter_point_set : str, optional
         Their point set (:data:`~orchestrator.analysis.parameters.PARAMETER_POINT_SETS`;
-        default ``"grid"`` for one random parameter, ``"sobol"`` for more).
+        default the study's ``[random] parameter_point_set``, else ``"grid"`` for one random
+        parameter, ``"sobol"`` for more).
     """
 
     channels: tuple[str, ...] = DEFAULT_CHANNELS + DEFAULT_INDEX_CHANNELS
@@ -352,6 +355,14 @@ class StochasticPlan:
         """Whether the maxima are estimated with the linear companion as control variate."""
         return self.settings.extreme == "control-variate"
 
+    @property
+    def closure_groups(self) -> np.ndarray | None:
+        """The samples' parameter points, whose Gaussian processes the closure mixes (a product
+        design with random parameters and a random irregularity); None: one process."""
+        if self.joint is None or self.joint.design != "product" or self.joint.n_irr == 0:
+            return None
+        return self.joint.groups
+
     def closure(self, name: str) -> bool:
         """Whether the channel's maximum is estimated by the Gaussian closure (a derived
         index's: evaluated on the Gaussian paths of its inputs, :mod:`.index_tails`)."""
@@ -384,12 +395,13 @@ def _control_variate_refusal(study: Study, method: str, point_set: str) -> str |
 
 
 def _extreme_estimator(study: Study, cls: type, method: str, extreme: str,
-                       point_set: str = "mc") -> str:
+                       point_set: str = "mc", mixture: bool = False) -> str:
     """``"samples"``, ``"gaussian"`` or ``"control-variate"``: what
     :attr:`StochasticSettings.extreme` means here.
 
     ``auto``: the Gaussian closure for PDEM on a linear model with the random-function
-    representation; the linear companion's control variate for a Hertz-contact study on points
+    representation (with random parameters, when ``mixture``: the product design on the Θ
+    points, whose parameter points are each a Gaussian process: a mixture of closures); the linear companion's control variate for a Hertz-contact study on points
     drawn from the irregularity's distribution (:mod:`orchestrator.analysis.companion`,
     :mod:`pdem.control_variate`); the samples' own maxima otherwise.
 
@@ -402,8 +414,11 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str,
         too); the control variate where :func:`_control_variate_refusal` gives a reason.
     """
     # a measured profile adds a deterministic part the closure's zero-mean paths do not carry,
-    # and random parameters make the response a mixture of Gaussians, not a Gaussian
-    linear = cls.linear_for(study) and not study.track.profile and study.random is None
+    # and random parameters make the response a mixture of Gaussians: one closure per
+    # parameter point, which only the product design has (a joint point set's samples each
+    # have their own parameters)
+    linear = cls.linear_for(study) and not study.track.profile and (study.random is None
+                                                                    or mixture)
     cv_refusal = _control_variate_refusal(study, method, point_set)
     if extreme == "auto":
         if method == "pdem" and linear and study.track.representation == "random-function":
@@ -418,8 +433,9 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str,
                                         f"and the {cls.name} engine does not declare it for "
                                         "this study (e.g. [contact] model = 'hertz': a wheel "
                                         "may lift, or a deterministic track.profile), or the "
-                                        "study has [random.parameters] (a mixture of "
-                                        "Gaussians)")
+                                        "study has [random.parameters] on points other than "
+                                        "the product design on the theta points (the closure "
+                                        "is then one Gaussian process per parameter point)")
     if extreme == "control-variate" and cv_refusal is not None:
         raise StudyError("extreme", cv_refusal)
     return extreme
@@ -555,10 +571,12 @@ def _plan_pdem_random(study: Study, *, out, n_points, point_set_name, seed, engi
                                              f"the {point_set_name!r} points are drawn in the "
                                              "joint dimensions")
     if product:
-        k = settings.parameter_points
+        k = settings.parameter_points if settings.parameter_points is not None \
+            else random.parameter_points
         k = (n_points if model is None and n_points is not None else DEFAULT_PARAMETER_POINTS) \
             if k is None else k
-        pset = settings.parameter_point_set or ("grid" if random.n_dim == 1 else "sobol")
+        pset = settings.parameter_point_set or random.parameter_point_set \
+            or ("grid" if random.n_dim == 1 else "sobol")
         u, pu = parameter_points(pset, k, random.n_dim, seed)
         if model is None:
             theta, pt = np.zeros((1, 0)), np.ones(1)
@@ -657,8 +675,11 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     n_workers = 1 if scheduler is not None else int(workers)
     n_dim = (0 if model is None else model.n_dim) + (0 if study.random is None
                                                      else study.random.n_dim)
-    # the closure's choice does not depend on the point set (the control variate's does)
-    closure = _extreme_estimator(study, cls, method, settings.extreme) == "gaussian"
+    # the closure's choice does not depend on the point set (the control variate's does);
+    # with random parameters it needs the product design's parameter points
+    mixture = joint is not None and joint.design == "product" and joint.n_irr > 0
+    closure = _extreme_estimator(study, cls, method, settings.extreme,
+                                 mixture=mixture) == "gaussian"
     index_channels = tuple(c for c in names if indices.is_index(c))
     # the indices' inputs stored as a basis for their Gaussian paths (closure only)
     basis = tuple(c for c in indices.engine_channels(index_channels) if c not in names) \
@@ -672,7 +693,7 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
     points, probabilities, meta = draw()
     settings = replace(settings, extreme=_extreme_estimator(study, cls, method,
                                                              settings.extreme,
-                                                             meta["point_set"]))
+                                                             meta["point_set"], mixture))
     path = Path(out)
     if path.suffix not in (".h5", ".hdf5"):
         raise StudyError("out", f"must be an HDF5 file name ending in .h5, got {out}")

@@ -6,7 +6,8 @@ density of the channels the plan names (rates by ``numpy.gradient``, solved for 
 centred on its mean and shifted back, :func:`pdem.gpdee.shift_density`); the extreme value
 over the passage with the Eurocode limits' exceedance probabilities (the points' own maxima
 or, when the plan says so, the Gaussian closure (a derived index's closure evaluates the
-index on the Gaussian paths of its inputs, :mod:`.index_tails`) or, for a Hertz study, the
+index on the Gaussian paths of its inputs, :mod:`.index_tails`; with random parameters a
+mixture, one Gaussian process per parameter point) or, for a Hertz study, the
 linear companion as control variate: :mod:`orchestrator.analysis.companion`,
 :mod:`pdem.control_variate`). :func:`write_statistics` swaps each channel's
 statistics into the file at once and marks it final.
@@ -54,7 +55,8 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
                        moments: tuple | None = None,
                        maxima: np.ndarray | None = None,
                        control: tuple | None = None,
-                       closure_maxima: np.ndarray | None = None) -> tuple[dict, dict]:
+                       closure_maxima: np.ndarray | None = None,
+                       groups: np.ndarray | None = None) -> tuple[dict, dict]:
     """Moments, GPDEE density and extreme value of one channel.
 
     Parameters
@@ -85,6 +87,9 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         The closure's maxima computed elsewhere (a derived index's, on the Gaussian paths of
         its inputs: :func:`~orchestrator.analysis.index_tails.index_path_maxima`); default:
         :func:`pdem.extremes.gaussian_closure_maxima` of ``values``.
+    groups : ndarray of int, shape (n_samples,), optional
+        The samples' parameter points (:attr:`StochasticPlan.closure_groups`): the closure is
+        then the mixture of one Gaussian process per parameter point.
 
     Returns
     -------
@@ -142,7 +147,8 @@ def channel_statistics(name: str, values: np.ndarray | None, times: np.ndarray,
         exceedance = cv.exceedance
     elif closure:
         paths = closure_maxima if closure_maxima is not None else \
-            gaussian_closure_maxima(values, probabilities, int(settings.closure_paths))
+            gaussian_closure_maxima(values, probabilities, int(settings.closure_paths),
+                                    groups=groups)
         stats["extreme/closure_maxima"] = paths
         attrs.update(estimator="gaussian-closure", closure_paths=int(paths.size))
         ev = histogram_extreme_value(paths, n_grid=settings.n_grid, margin=settings.margin)
@@ -253,7 +259,8 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
         inputs = indices.engine_channels(tails)
         index_maxima.update(index_path_maxima(
             tails, {c: history(c) for c in inputs}, plan.probabilities,
-            indices.IndexContext.from_study(plan.study), int(plan.settings.closure_paths)))
+            indices.IndexContext.from_study(plan.study), int(plan.settings.closure_paths),
+            groups=plan.closure_groups))
         elapsed = time.perf_counter() - t0
         logger.info("indices on %d Gaussian paths: %.1f s", plan.settings.closure_paths, elapsed)
         writer.set_attrs(index_tail_seconds=elapsed)
@@ -268,7 +275,8 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
                 dict(density=density, closure=closure, limits=plan.limits[name],
                      moments=run["moments"], maxima=run["maxima"],
                      control=companion.get(name),
-                     closure_maxima=index_maxima.get(name)), run.get("hist", {}))
+                     closure_maxima=index_maxima.get(name),
+                     groups=plan.closure_groups if closure else None), run.get("hist", {}))
 
     if pool is None or plan.method != "pdem" or len(names) < 2:
         compute_tails()

@@ -240,10 +240,12 @@ def _add_parameter_point_arguments(p) -> None:
 
     p.add_argument("--parameter-points", type=int, default=None, metavar="K",
                    help="with [random.parameters]: parameter points K, each run with every "
-                        f"irregularity point (default {DEFAULT_PARAMETER_POINTS}; on a smooth "
-                        "rail --points)")
+                        "irregularity point (default: the study's [random] "
+                        f"parameter_points, else {DEFAULT_PARAMETER_POINTS}; on a smooth rail "
+                        "--points)")
     p.add_argument("--parameter-point-set", default=None, choices=list(PARAMETER_POINT_SETS),
-                   help="their point set (default: grid for one random parameter, sobol for "
+                   help="their point set (default: the study's [random] "
+                        "parameter_point_set, else grid for one random parameter, sobol for "
                         "more)")
 
 

@@ -25,6 +25,12 @@ check (:class:`~fmus.vehicle.params.VehicleParams`, :class:`~fmus.bridge.kernel.
 at the ends of its support; a support that leaves the range (an untruncated normal mass takes
 negative values) is a :class:`~orchestrator.errors.StudyError` naming the entry.
 
+Beside the table, ``[random]`` may set the parameter points of the PDEM product design and of
+the PEM mixture (``parameter_points = K``, ``parameter_point_set = "sobol"``), the defaults of
+the command line's ``--parameter-points`` and ``--parameter-point-set``: how finely a study's
+parameters need covering depends on the study (a resonant deck needs more points than a car
+body), so the study file says it.
+
 Parameters that set the train's layout or the bridge's mesh (car length, pivot and wheelbase
 half-distances, span count and length, elements, modes) cannot be random: the time grid and
 the contact layout would change from sample to sample.
@@ -176,9 +182,16 @@ class RandomParameters:
     Attributes
     ----------
     entries : tuple of RandomParameter
+    parameter_points : int or None
+        ``[random] parameter_points``: the parameter points ``K`` of a product design or a PEM
+        mixture when the command line does not give them (None: the analysis' default).
+    parameter_point_set : str or None
+        ``[random] parameter_point_set``, likewise (checked by the analysis that uses it).
     """
 
     entries: tuple[RandomParameter, ...]
+    parameter_points: int | None = None
+    parameter_point_set: str | None = None
 
     @property
     def n_dim(self) -> int:
@@ -381,9 +394,17 @@ def parse_random(section: Any, study) -> RandomParameters | None:
         return None
     if not isinstance(section, Mapping):
         raise StudyError("random", "must be a table with a [random.parameters] table")
-    unknown = sorted(set(section) - {"parameters"})
+    known = {"parameters", "parameter_points", "parameter_point_set"}
+    unknown = sorted(set(section) - known)
     if unknown:
-        raise StudyError(f"random.{unknown[0]}", "is not a known setting (known: parameters)")
+        raise StudyError(f"random.{unknown[0]}", f"is not a known setting (known: "
+                                                 f"{', '.join(sorted(known))})")
+    k = section.get("parameter_points")
+    if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 2):
+        raise StudyError("random.parameter_points", f"must be an integer >= 2, got {k!r}")
+    point_set = section.get("parameter_point_set")
+    if point_set is not None and not isinstance(point_set, str):
+        raise StudyError("random.parameter_point_set", f"must be a string, got {point_set!r}")
     table = section.get("parameters", {})
     if not isinstance(table, Mapping):
         raise StudyError("random.parameters", "must be a table of \"study.path\" = { ... }")
@@ -407,4 +428,5 @@ def parse_random(section: Any, study) -> RandomParameters | None:
             taken[s] = str(path)
         _check_support(param, study)
         entries.append(param)
-    return RandomParameters(entries=tuple(entries))
+    return RandomParameters(entries=tuple(entries), parameter_points=k,
+                            parameter_point_set=point_set)

@@ -124,12 +124,20 @@ def test_compare_refuses_other_random_sections(files, tmp_path, capsys):
         assert "random.parameters" in capsys.readouterr().err
 
 
-def test_gaussian_closure_refused_with_random_parameters(files, tmp_path, capsys):
+def test_closure_is_a_mixture_on_the_product_design_only(files, tmp_path, capsys):
+    # auto on the product design: one Gaussian process per parameter point, the indices too
+    with h5py.File(files / "pdem.h5") as f:
+        assert '"extreme": "gaussian"' in f.attrs["statistics_settings"]
+        for c in CHANNELS.split(","):
+            ev = f[f"channels/{c}/extreme"]
+            assert ev.attrs["estimator"] == "gaussian-closure", c
+            assert ev["closure_maxima"].shape == (int(ev.attrs["closure_paths"]),)
+    # a joint point set gives every sample its own parameters: no closure to mix
     assert main(["pdem", "--config", str(files / "r.toml"), "--engine", "monolithic",
-                 "--extreme", "gaussian", "--out", str(tmp_path / "g.h5")]) == 2
+                 "--point-set", "sobol", "--points", "64", "--extreme", "gaussian",
+                 "--out", str(tmp_path / "g.h5")]) == 2
     assert "random.parameters" in capsys.readouterr().err
-    with h5py.File(files / "pdem.h5") as f:  # auto: the points' own maxima
-        assert '"extreme"' not in f.attrs["statistics_settings"]
+    assert not (tmp_path / "g.h5").exists()
 
 
 def test_cosim_resets_and_sets_start_values(fmu_dir, tmp_path):
@@ -198,3 +206,39 @@ def test_parameter_points_need_random_parameters(tmp_path, capsys):
         assert main([command, "--config", str(tmp_path / "plain.toml"), "--parameter-points",
                      "4", "--out", str(tmp_path / f"{command}.h5")]) == 2
         assert "--parameter-points" in capsys.readouterr().err
+
+
+def test_the_study_sets_its_parameter_points(files, tmp_path, capsys):
+    from orchestrator.analysis.plan import StochasticSettings, plan_pdem
+
+    study_file = tmp_path / "k.toml"
+    study_file.write_text(RF + RANDOM.replace("[random.parameters]", "[random]\n"
+                                              "parameter_points = 9\n"
+                                              'parameter_point_set = "grid"\n\n'
+                                              "[random.parameters]"))
+    study = load_study(study_file)
+    plan = plan_pdem(study, out=tmp_path / "p.h5", engine="monolithic")
+    m = 2 * 4 + 1  # Θ points of 4 wavenumbers
+    assert plan.n_samples == 9 * m and plan.meta["parameter_points"] == 9
+    assert plan.meta["parameter_point_set"] == "grid"
+    # the midpoint grid of 3 x 3: coordinates (i + 1/2) / 3 in each parameter, written here
+    u = plan.points[::m, -2:]
+    assert np.allclose(np.unique(u), [1 / 6, 1 / 2, 5 / 6], rtol=0, atol=1e-12)
+    # the parameter points discretise the distribution: files with other K compare
+    assert main(["-q", "pem", "--config", str(study_file), "--out", str(tmp_path / "k.h5")]) == 0
+    with h5py.File(tmp_path / "k.h5") as f:
+        assert f.attrs["parameter_points"] == 9
+    assert main(["compare", str(files / "pdem.h5"), str(tmp_path / "k.h5")]) == 0
+    # the command line wins over the study
+    plan = plan_pdem(study, out=tmp_path / "p.h5", engine="monolithic",
+                     settings=StochasticSettings(parameter_points=4,
+                                                 parameter_point_set="sobol"))
+    assert plan.n_samples == 4 * m and plan.meta["parameter_point_set"] == "sobol"
+    for bad, setting in (("parameter_points = 1", "random.parameter_points"),
+                         ('parameter_points = "9"', "random.parameter_points"),
+                         ("parameter_point_set = 3", "random.parameter_point_set"),
+                         ("points = 9", "random.points")):
+        study_file.write_text(RF + RANDOM.replace("[random.parameters]",
+                                                  f"[random]\n{bad}\n\n[random.parameters]"))
+        assert main(["pem", "--config", str(study_file), "--out", str(tmp_path / "x.h5")]) == 2
+        assert setting in capsys.readouterr().err, bad
