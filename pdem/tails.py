@@ -37,7 +37,7 @@ fresh coefficients, the reference it is checked against.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,8 +207,7 @@ def group_path_counts(group_probabilities: ArrayLike, n_paths: int,
 
 
 def mixture_path_functionals(samples: Mapping[str, ArrayLike], probabilities: ArrayLike,
-                             groups: ArrayLike,
-                             functional: Callable[[dict[str, NDArray]], Mapping[str, ArrayLike]],
+                             groups: ArrayLike, functional: Callable | Sequence[Callable],
                              n_paths: int, seed: int = 0, chunk: int = 500,
                              dtype=np.float64) -> dict[str, NDArray]:
     """:func:`path_functionals` of a mixture of Gaussian processes, one per group of points.
@@ -225,7 +224,10 @@ def mixture_path_functionals(samples: Mapping[str, ArrayLike], probabilities: Ar
         Non-negative, summing to 1.
     groups : array_like of int, shape (n_points,)
         Each point's group, ``0 … K − 1``, every group with positive probability.
-    functional, n_paths, seed, chunk, dtype
+    functional : callable, or sequence of K callables
+        As :func:`path_functionals`; one per group where the functional depends on the group
+        (an index relative to the group's own static wheel load).
+    n_paths, seed, chunk, dtype
         As :func:`path_functionals` and :class:`GaussianBasis`.
 
     Returns
@@ -243,6 +245,10 @@ def mixture_path_functionals(samples: Mapping[str, ArrayLike], probabilities: Ar
     if np.any(pk <= 0):
         raise ValueError(f"every group 0 … {pk.size - 1} must hold points of positive "
                          f"probability; group {int(np.argmin(pk))} has {pk.min()}")
+    functionals = [functional] * pk.size if callable(functional) else list(functional)
+    if len(functionals) != pk.size:
+        raise ValueError(f"functional must be one callable or one per group ({pk.size}), got "
+                         f"{len(functionals)}")
     counts = group_path_counts(pk / pk.sum(), n_paths, seed)
     parts: list[dict[str, NDArray]] = []
     for k, n_k in enumerate(counts):
@@ -251,7 +257,7 @@ def mixture_path_functionals(samples: Mapping[str, ArrayLike], probabilities: Ar
         rows = g == k
         basis = GaussianBasis({c: np.asarray(x)[rows] for c, x in samples.items()},
                               p[rows] / pk[k], dtype=dtype)
-        parts.append(path_functionals(basis, functional, int(n_k), seed=[seed, k],
+        parts.append(path_functionals(basis, functionals[k], int(n_k), seed=[seed, k],
                                       chunk=chunk))
     return {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
 

@@ -130,7 +130,9 @@ def indices_from_features(names: Sequence[str], features: Mapping[str, np.ndarra
 def index_path_maxima(names: Sequence[str], histories: Mapping[str, np.ndarray],
                       probabilities: np.ndarray, context: indices.IndexContext,
                       n_paths: int, seed: int = 0, chunk: int = 200,
-                      groups: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                      groups: np.ndarray | None = None,
+                      group_contexts: Sequence[indices.IndexContext] | None = None
+                      ) -> dict[str, np.ndarray]:
     """The extreme value over the passage of every index on ``n_paths`` exact Gaussian paths.
 
     Parameters
@@ -150,20 +152,34 @@ def index_path_maxima(names: Sequence[str], histories: Mapping[str, np.ndarray],
         The points' parameter points with random parameters: the inputs are then a mixture of
         Gaussian processes, one per parameter point (:func:`pdem.tails.mixture_path_functionals`,
         as the stored channels' closure).
+    group_contexts : sequence of IndexContext, optional
+        With ``groups``: each parameter point's own context (its cars' static wheel loads,
+        A188), default ``context`` for all.
 
     Returns
     -------
     dict of str to ndarray, each shape (n_paths,)
         :func:`~orchestrator.coupling.indices.peak_over_passage` of each index on each path.
     """
-    features = index_features(names, histories, context)
+    def maxima_of(ctx: indices.IndexContext):
+        def maxima(paths: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+            values = indices_from_features(names, paths, ctx)
+            return {n: indices.peak_over_passage(n, values[n]) for n in names}
+        return maxima
 
-    def maxima(paths: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        values = indices_from_features(names, paths, context)
-        return {n: indices.peak_over_passage(n, values[n]) for n in names}
-
-    if groups is not None:
-        return mixture_path_functionals(features, probabilities, groups, maxima, n_paths,
-                                        seed=seed, chunk=chunk, dtype=np.float32)
-    return path_functionals(GaussianBasis(features, probabilities, dtype=np.float32), maxima,
-                            n_paths, seed=seed, chunk=chunk)
+    if groups is None:
+        return path_functionals(GaussianBasis(index_features(names, histories, context),
+                                              probabilities, dtype=np.float32),
+                                maxima_of(context), n_paths, seed=seed, chunk=chunk)
+    groups = np.asarray(groups)
+    contexts = list(group_contexts) if group_contexts is not None \
+        else [context] * (int(groups.max()) + 1)
+    features: dict[str, np.ndarray] = {}
+    for k, ctx in enumerate(contexts):  # each group's features with its own context
+        rows = groups == k
+        for key, x in index_features(names, {c: np.asarray(v)[rows] for c, v in
+                                             histories.items()}, ctx).items():
+            features.setdefault(key, np.empty((groups.size, x.shape[-1])))[rows] = x
+    return mixture_path_functionals(features, probabilities, groups,
+                                    [maxima_of(ctx) for ctx in contexts], n_paths, seed=seed,
+                                    chunk=chunk, dtype=np.float32)

@@ -181,6 +181,18 @@ def _control_variate_density(grid: np.ndarray, cdf: np.ndarray) -> ExtremeValueR
                               exceedance_probability=None)
 
 
+def _group_contexts(plan: StochasticPlan) -> list | None:
+    """The index context of each parameter point of the closure's mixture (its cars' static
+    wheel loads follow their masses, A188), or None without one."""
+    groups = plan.closure_groups
+    if groups is None:
+        return None
+    first = np.searchsorted(groups, np.arange(int(groups.max()) + 1))  # ordered by point
+    u = plan.points[first, plan.joint.n_irr:]
+    return [indices.IndexContext.from_study(plan.random.apply(plan.study, row))
+            for row in plan.random.values(u)]
+
+
 def _channel_task(args: tuple, kwargs: dict) -> tuple[dict, dict]:
     """:func:`channel_statistics` as one picklable pool task."""
     return channel_statistics(*args, **kwargs)
@@ -260,7 +272,7 @@ def write_statistics(writer: ResultWriter, plan: StochasticPlan, running, pool=N
         index_maxima.update(index_path_maxima(
             tails, {c: history(c) for c in inputs}, plan.probabilities,
             indices.IndexContext.from_study(plan.study), int(plan.settings.closure_paths),
-            groups=plan.closure_groups))
+            groups=plan.closure_groups, group_contexts=_group_contexts(plan)))
         elapsed = time.perf_counter() - t0
         logger.info("indices on %d Gaussian paths: %.1f s", plan.settings.closure_paths, elapsed)
         writer.set_attrs(index_tail_seconds=elapsed)

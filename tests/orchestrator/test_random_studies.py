@@ -132,6 +132,23 @@ def test_closure_is_a_mixture_on_the_product_design_only(files, tmp_path, capsys
             ev = f[f"channels/{c}/extreme"]
             assert ev.attrs["estimator"] == "gaussian-closure", c
             assert ev["closure_maxima"].shape == (int(ev.attrs["closure_paths"]),)
+    # each parameter point's indices are relative to its own static wheel load (A188):
+    # P0 = g (m_c/4 + m_t/2 + m_w)/2 with the recorded m_c, written here
+    from orchestrator.analysis.plan import StochasticSettings, plan_pdem
+    from orchestrator.analysis.statistics import _group_contexts
+
+    study = load_study(files / "r.toml")
+    plan = plan_pdem(study, out=tmp_path / "p.h5", engine="monolithic",
+                     settings=StochasticSettings(parameter_points=6))
+    car = study.train.cars[0]
+    with h5py.File(files / "pdem.h5") as f:
+        m_c = f["parameters/values"][()][::9, 0]  # car 1's m_c at each parameter point
+    contexts = _group_contexts(plan)
+    assert len(contexts) == 6
+    for ctx, m in zip(contexts, m_c):
+        p0 = 0.5 * car["g"] * (m / 4 + car["m_t"] / 2 + car["m_w"])
+        assert ctx.static_wheel_load[0] == pytest.approx(p0, rel=1e-12)
+    assert len({ctx.static_wheel_load[0] for ctx in contexts}) == 6
     # a joint point set gives every sample its own parameters: no closure to mix
     assert main(["pdem", "--config", str(files / "r.toml"), "--engine", "monolithic",
                  "--point-set", "sobol", "--points", "64", "--extreme", "gaussian",

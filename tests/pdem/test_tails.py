@@ -142,6 +142,20 @@ def test_mixture_paths_per_group_and_functionals_of_two_responses(toy):
     assert abs(np.std(v[:n0]) - np.std(v[n0:]) / 3) < 0.05
 
 
+def test_one_functional_per_group(toy):
+    # group k's functional scales its maxima by c_k: the mixture of P_k exp(-r²/(2 (b_k c_k)²))
+    x, p, groups = _mixture(toy)
+    scale = [2.0, 0.5]
+    w = mixture_path_functionals({"x": x}, p, groups, [
+        (lambda d, c=c: {"m": c * np.abs(d["x"]).max(axis=1)}) for c in scale], N_PATHS,
+        seed=8)["m"]
+    for r in (1.0, 2.0, 4.0):
+        exact = float(WEIGHTS @ np.exp(-r * r / (2 * (SCALES * scale) ** 2)))
+        assert _binomial_ok(np.mean(w > r), exact), r
+    with pytest.raises(ValueError, match="one per group"):
+        mixture_path_functionals({"x": x}, p, groups, [lambda d: d], 10)
+
+
 def test_group_counts_are_systematic():
     p = np.array([0.1, 0.25, 0.0, 0.65])
     for seed in range(20):
