@@ -146,6 +146,9 @@ def _read(path: str | Path) -> dict:
         out["time"] = f["time"][()]
         out["front"] = f["front_position"][()]
         out["probabilities"] = f["probabilities"][()] if "probabilities" in f else None
+        # a product design's parameter points: the closure is then a mixture over them
+        out["parameter_points"] = int(f.attrs["parameter_points"]) \
+            if f.attrs.get("design") == "product" and "parameter_points" in f.attrs else None
         try:
             bridge = tomllib.loads(str(f.attrs.get("study", ""))).get("bridge", {})
             out["bridge_length"] = float(bridge["n_spans"]) * float(bridge["span_length"])
@@ -412,8 +415,11 @@ def _extreme_figure(plt, data: dict, name: str, ch: dict):
         values = np.asarray(ev["closure_maxima"], dtype=float)
         weights = np.full(values.size, 1.0 / values.size)
         what = "Gaussian paths"
+        k = data.get("parameter_points")
         estimator = (f"Gaussian closure: {values.size} Gaussian paths with the mean and "
-                     f"covariance of the {ev['maxima'].size} points"
+                     f"covariance of the {ev['maxima'].size} points" if k is None else
+                     f"Gaussian closure: {values.size} Gaussian paths, a mixture of one "
+                     f"Gaussian process per parameter point ({k}; an isolated bump is one)"
                      + (", the index evaluated on the paths of its inputs" if is_index(name)
                         else ""))
     else:
