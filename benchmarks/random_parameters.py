@@ -233,7 +233,13 @@ def main(argv=None) -> int:
 
 
 def test_random_parameters_study(tmp_path):
-    """The full study (slow: run by hand, numbers in docs/validation.md)."""
+    """The full study (slow: run by hand, numbers in docs/validation.md).
+
+    The targets, against the MCS's own noise: the moments within it (largest ``|z|`` over the
+    instants ≤ 4.5), the medians and 90 % quantiles of the maxima within the two estimates'
+    combined half-width. At the example's K = 64 the deck deflection's median and 90 % quantile
+    miss it (−0.55 % against 0.37 and 0.42 %: the parameters' quadrature, docs/validation.md),
+    so this test fails there; the 99 % quantiles are not asserted (1.9–4.7 % off)."""
     numbers = study(tmp_path, mcs_samples=5000, parameter_points=None,
                     reference_points=[4, 8, 16, 32, 64], workers=2)
     for row in numbers["pdem_vs_mixture_same_points"].values():
