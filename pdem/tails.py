@@ -185,7 +185,8 @@ def group_path_counts(group_probabilities: ArrayLike, n_paths: int,
 
     The ``n_paths`` positions ``(i + u) / n_paths``, ``u`` uniform on ``[0, 1)`` (drawn from
     ``default_rng(seed)``), fall into the cumulative probabilities ``P_1, P_1 + P_2, …``; the
-    count of component ``k`` is ``⌊n P_k⌋`` or ``⌈n P_k⌉``, with expectation ``n P_k`` exactly.
+    count of component ``k`` is ``⌊n P_k⌋`` or ``⌈n P_k⌉``, with expectation ``n P_k``
+    exactly.
     Equally weighted paths are then an unbiased sample of the mixture, with less noise than
     independent draws of the component (no multinomial spread of the counts).
 

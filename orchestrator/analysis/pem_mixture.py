@@ -91,7 +91,8 @@ def run_pem_mixture(study: Study, *, out: str | Path, n_wavenumbers: int | None 
     ``parameter_points`` ``K`` (default the study's ``[random] parameter_points``, else
     :data:`~orchestrator.analysis.parameters.DEFAULT_PARAMETER_POINTS`),
     ``parameter_point_set`` (default the study's, else ``"grid"`` for one random parameter,
-    ``"sobol"`` for more) and its ``seed``: the points of a PDEM product design with the same settings.
+    ``"sobol"`` for more) and its ``seed``: the points of a PDEM product design with the same
+    settings.
     """
     path = check_pem_request(study, out)
     random = study.random

@@ -139,8 +139,8 @@ class StochasticSettings:
         for the random-function representation, whose points reproduce the covariance exactly,
         else the samples; with ``[random.parameters]`` on the product design, a mixture of
         closures, one per parameter point (``closure_paths`` in all, shared in proportion to
-        the points' probabilities). Under the closure a derived index (nonlinear in the irregularity)
-        is evaluated on the Gaussian paths of the channels it is computed from
+        the points' probabilities). Under the closure a derived index (nonlinear in the
+        irregularity) is evaluated on the Gaussian paths of the channels it is computed from
         (:mod:`orchestrator.analysis.index_tails`). ``"control-variate"`` (a Hertz-contact
         study, MCS or PDEM on points drawn from the irregularity's distribution; the
         ``"auto"`` of such a study): the samples' maxima corrected by those of the
@@ -401,8 +401,9 @@ def _extreme_estimator(study: Study, cls: type, method: str, extreme: str,
 
     ``auto``: the Gaussian closure for PDEM on a linear model with the random-function
     representation (with random parameters, when ``mixture``: the product design on the Θ
-    points, whose parameter points are each a Gaussian process: a mixture of closures); the linear companion's control variate for a Hertz-contact study on points
-    drawn from the irregularity's distribution (:mod:`orchestrator.analysis.companion`,
+    points, whose parameter points are each a Gaussian process: a mixture of closures); the
+    linear companion's control variate for a Hertz-contact study on points drawn from the
+    irregularity's distribution (:mod:`orchestrator.analysis.companion`,
     :mod:`pdem.control_variate`); the samples' own maxima otherwise.
 
     Raises
