@@ -6,8 +6,13 @@ The two share no code: the C model assembles the span from the parameters and ta
 from Eigen, the NumPy one from LAPACK through NumPy.
 
 How close the two can be depends on the coordinates. In full finite elements (``n_modes = 0``)
-the eigen-solution enters only through the damping constants, and the two agree to 1e-10 of
-peak. In modal coordinates the mode shapes enter everything, and a span's mode shapes are
+the eigen-solution enters only through the damping constants, and the two agree to about 1e-10
+of peak. That is the size of the NumPy kernel's own round-off there: the same kernel, with the
+same NumPy and OpenBLAS, moves by 1.05e-10 of a small channel's peak when OpenBLAS runs its
+generic x86-64 kernels (``OPENBLAS_CORETYPE=Prescott``) instead of the ones it picks for the CPU
+(measured on an AMD EPYC with AVX-512, whose default ``Zen`` kernels differ from ``SkylakeX``'s
+by 1.08e-10). The full-FE tolerance is 1e-10 or twice that spread, measured beside the
+comparison, whichever is larger. In modal coordinates the mode shapes enter everything, and a span's mode shapes are
 ill-conditioned (stiffness entries from ``EI/L³`` to ``EA/L``; eigenvector error ~ ε‖A‖/gap): the
 NumPy kernel itself moves by about 2e-9 of peak when only its LAPACK driver changes (``syevd``
 through NumPy against SciPy's ``syevr`` and ``sygv``). That spread is measured here, beside each
@@ -159,6 +164,46 @@ def kernel_spread(inputs, n_modes=32):
     return float(np.max(spread))
 
 
+_KERNEL_RUN = """
+import sys
+import numpy as np
+import fmus.bridge.kernel as km
+loads, n_modes, nc = np.load(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+k = km.BridgeKernel(km.BridgeParams(n_modes=n_modes), nc)
+rows = []
+for row in loads:
+    x, fy, mx, fz, m, j = row.reshape(6, nc)
+    k.set_contacts(x)
+    k.step(fy, mx, fz, m, j)
+    rows.append(np.concatenate([k.contact_motion().ravel(), k.monitors().ravel()]))
+np.save(sys.argv[4], np.array(rows))
+"""
+
+
+def blas_kernel_spread(inputs, tmp_path, n_modes=0):
+    """Largest change of the NumPy kernel's contact motion and monitors, in units of each
+    channel's peak, when OpenBLAS runs its generic x86-64 kernels (``Prescott``) instead of
+    those it picks for this CPU: the reference's own round-off, in fresh processes (OpenBLAS
+    chooses its kernels once, at load). 0 off x86-64, where ``Prescott`` means nothing."""
+    import platform
+
+    if platform.machine() not in ("x86_64", "AMD64"):
+        return 0.0
+    np.save(tmp_path / "loads.npy", inputs)
+    runs = []
+    for i, coretype in enumerate((None, "Prescott")):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+        if coretype:
+            env["OPENBLAS_CORETYPE"] = coretype
+        out = tmp_path / f"kernel{i}.npy"
+        subprocess.run([sys.executable, "-c", _KERNEL_RUN, str(tmp_path / "loads.npy"),
+                        str(n_modes), str(NC), str(out)], env=env, check=True,
+                       cwd=Path(__file__).resolve().parents[2])
+        runs.append(np.load(out))
+    peak = np.maximum(np.abs(runs[0]).max(axis=0), 1e-300)
+    return float((np.abs(runs[1] - runs[0]).max(axis=0) / peak).max())
+
+
 def worst(native, python):
     """Largest |native − python| in units of each output channel's peak."""
     peak = np.maximum(np.abs(python).max(axis=0), 1e-300)
@@ -248,7 +293,8 @@ def test_binary_needs_no_python(fmus, tmp_path):
 
 def test_full_fe_equals_pythonfmu_to_1e10_of_peak(fmus, outputs, tmp_path):
     """n_modes = 0: every output, 300 steps of random loads with contact masses on all 32
-    contacts (on and off the spans), 1e-10 of each channel's peak."""
+    contacts (on and off the spans), within 1e-10 of each channel's peak or twice the NumPy
+    kernel's own spread under OpenBLAS's generic kernels, whichever is larger (about 1e-10)."""
     loads = random_loads(300, seed=1)
     runs = []
     for i, fmu in enumerate(fmus):
@@ -257,7 +303,9 @@ def test_full_fe_equals_pythonfmu_to_1e10_of_peak(fmus, outputs, tmp_path):
         runs.append(d.run(loads, outputs))
         d.free()
     assert np.abs(runs[0]).max() > 0
-    assert worst(runs[1], runs[0]) < 1e-10
+    spread = blas_kernel_spread(loads, tmp_path)
+    assert spread < 1e-9  # the reference's round-off: small
+    assert worst(runs[1], runs[0]) < max(1e-10, 2 * spread)
 
 
 @pytest.mark.parametrize("mass", [True, False], ids=["with-contact-mass", "no-contact-mass"])
