@@ -239,21 +239,37 @@ def test_fmu_hertz_equals_kernel_and_substeps():
     assert lifted  # 0.3 mm at 100 Hz (118 m/s², the wheel needs P0 / (m_w/2) = 65) lifts it
 
     # a 1 ms step = four sub-steps with linearly interpolated rail motion
+    def substepped(scale=1.0):
+        """The kernel's wheelset-1 Fz after each 1 ms step of four sub-steps, the rail motion
+        multiplied by ``scale``."""
+        kernel = HertzVehicleModel(params, 2.5e-4, G)
+        prev, t, out = np.zeros(36), 0.0, []
+        for _ in range(100):
+            r = np.array(rail(t + 1e-3)) * scale
+            end = np.zeros(36)
+            end[2:12:3], end[14:24:3], end[26:36:3] = r[0], r[1], r[2]
+            for i in range(1, 5):
+                x = prev + (end - prev) * i / 4
+                kernel.step(x[:12], x[12:24], x[24:])
+            prev = end
+            t += 1e-3
+            out.append(kernel.wheel_forces()[0][2])
+        return np.array(out)
+
+    # the impacts after each lift amplify round-off: the kernel's own spread when the rail
+    # motion changes by one part in 2^52 is 1e-5 to 1.2e-4 N of a 7.7 kN load, depending on
+    # OpenBLAS's kernels (Prescott, Zen, SkylakeX), while the FMU and the kernel differ by at
+    # most 1.6e-6 N (Zen); the tolerance is 1e-6 N or twice that spread
+    reference = substepped()
+    spread = float(np.abs(substepped(1.0 + 2.0 ** -52) - reference).max())
+    assert spread < 1e-3  # round-off amplified, not a different trajectory
     slave = started(1e-3)
-    kernel = HertzVehicleModel(params, 2.5e-4, G)
-    prev = np.zeros(36)
     t = 0.0
-    for _ in range(100):
+    for k in range(100):
         r = np.array(rail(t + 1e-3))
         slave.set_real(vr(slave, names_in), list(r))
         slave.do_step(t, 1e-3)
-        end = np.zeros(36)
-        end[2:12:3], end[14:24:3], end[26:36:3] = r[0], r[1], r[2]
-        for i in range(1, 5):
-            x = prev + (end - prev) * i / 4
-            kernel.step(x[:12], x[12:24], x[24:])
-        prev = end
         t += 1e-3
         got = dict(zip(outs, slave.get_real(vr(slave, outs))))
-        assert got["wheelset[1].Fz"] == pytest.approx(kernel.wheel_forces()[0][2], rel=1e-12,
-                                                      abs=1e-6)
+        assert got["wheelset[1].Fz"] == pytest.approx(reference[k], rel=1e-12,
+                                                      abs=max(1e-6, 2 * spread))
