@@ -133,6 +133,18 @@ def random_loads(n, seed=0, mass=True, speed=80.0, h=H):
     return np.hstack([x, fy, mx, fz, m, j])
 
 
+def kernel_rows(kernel, inputs):
+    """The NumPy kernel's contact motion and monitors after each step of ``inputs``, one row a
+    step (what the FMU's outputs hold)."""
+    rows = []
+    for row in inputs:
+        x, fy, mx, fz, m, j = row.reshape(6, NC)
+        kernel.set_contacts(x)
+        kernel.step(fy, mx, fz, m, j)
+        rows.append(np.concatenate([kernel.contact_motion().ravel(), kernel.monitors().ravel()]))
+    return np.array(rows)
+
+
 def kernel_spread(inputs, n_modes=32):
     """Largest change of the NumPy kernel's contact motion and monitors, in units of each
     channel's peak, when its eigen-solution comes from SciPy's LAPACK drivers instead of NumPy's:
@@ -149,13 +161,7 @@ def kernel_spread(inputs, n_modes=32):
             k = km.BridgeKernel(km.BridgeParams(n_modes=n_modes), NC)
         finally:
             km.eigh_generalized = saved
-        rows = []
-        for row in inputs:
-            x, fy, mx, fz, m, j = row.reshape(6, NC)
-            k.set_contacts(x)
-            k.step(fy, mx, fz, m, j)
-            rows.append(np.concatenate([k.contact_motion().ravel(), k.monitors().ravel()]))
-        return np.array(rows)
+        return kernel_rows(k, inputs)
 
     ref = run(None)
     peak = np.maximum(np.abs(ref).max(axis=0), 1e-300)
@@ -168,15 +174,9 @@ _KERNEL_RUN = """
 import sys
 import numpy as np
 import fmus.bridge.kernel as km
-loads, n_modes, nc = np.load(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-k = km.BridgeKernel(km.BridgeParams(n_modes=n_modes), nc)
-rows = []
-for row in loads:
-    x, fy, mx, fz, m, j = row.reshape(6, nc)
-    k.set_contacts(x)
-    k.step(fy, mx, fz, m, j)
-    rows.append(np.concatenate([k.contact_motion().ravel(), k.monitors().ravel()]))
-np.save(sys.argv[4], np.array(rows))
+from tests.fmus.test_native_bridge import NC, kernel_rows
+loads, n_modes = np.load(sys.argv[1]), int(sys.argv[2])
+np.save(sys.argv[3], kernel_rows(km.BridgeKernel(km.BridgeParams(n_modes=n_modes), NC), loads))
 """
 
 
@@ -197,7 +197,7 @@ def blas_kernel_spread(inputs, tmp_path, n_modes=0):
             env["OPENBLAS_CORETYPE"] = coretype
         out = tmp_path / f"kernel{i}.npy"
         subprocess.run([sys.executable, "-c", _KERNEL_RUN, str(tmp_path / "loads.npy"),
-                        str(n_modes), str(NC), str(out)], env=env, check=True,
+                        str(n_modes), str(out)], env=env, check=True,
                        cwd=Path(__file__).resolve().parents[2])
         runs.append(np.load(out))
     peak = np.maximum(np.abs(runs[0]).max(axis=0), 1e-300)
