@@ -116,8 +116,9 @@ def moment_scores(result: Path, mcs: Path, channels=CHANNELS, floor: float = 0.1
 
 def quantile_scores(result: Path, mcs: Path, channels=CHANNELS) -> dict:
     """The 50 / 90 / 99 % quantiles of the maximum of ``result`` (its closure's paths) against
-    the MCS's, with both 95 % bootstrap half-widths: the MCS's alone (the issue's test) and
-    the two combined, ``√(h_mcs² + h_result²)`` (the closure's paths are a Monte Carlo too).
+    the MCS's (:func:`orchestrator.analysis.compare.maxima_quantiles`), with both 95 % bootstrap
+    half-widths: the MCS's alone (the issue's test) and the two combined,
+    ``√(h_mcs² + h_result²)`` (the closure's paths are a Monte Carlo too).
 
     Returns
     -------
@@ -127,26 +128,25 @@ def quantile_scores(result: Path, mcs: Path, channels=CHANNELS) -> dict:
     """
     import h5py
 
-    from pdem.extremes import bootstrap_quantiles, weighted_quantiles
+    from orchestrator.analysis.compare import maxima_quantiles
+    from pdem.extremes import bootstrap_quantiles
 
-    q = np.array([0.5, 0.9, 0.99])
     out = {}
     with h5py.File(result) as fa, h5py.File(mcs) as fb:
         for c in channels:
-            b = fb[f"channels/{c}/extreme/maxima"][()]
-            qb, lo_b, hi_b = bootstrap_quantiles(b, q)
+            m = maxima_quantiles(fa[f"channels/{c}"], fa["probabilities"][()],
+                                 fb[f"channels/{c}"], fb["probabilities"][()])
+            qa, qb = np.array(m["result"]), np.array(m["reference"])
+            half_b = (np.array(m["reference_ci95"][1]) - m["reference_ci95"][0]) / 2 / qb
             ev = fa[f"channels/{c}/extreme"]
+            half_a = np.zeros(qa.size)  # the points' own maxima, weighted: no interval
             if "closure_maxima" in ev:
-                qa, lo_a, hi_a = bootstrap_quantiles(ev["closure_maxima"][()], q)
+                _, lo_a, hi_a = bootstrap_quantiles(ev["closure_maxima"][()], m["quantiles"])
                 half_a = (hi_a - lo_a) / 2 / qa
-            else:  # the points' own maxima, weighted: no interval
-                qa = weighted_quantiles(ev["maxima"][()], fa["probabilities"][()], q)
-                half_a = np.zeros(q.size)
-            half_b = (hi_b - lo_b) / 2 / qb
-            dev = qa / qb - 1.0
+            dev = np.array(m["deviation"])
             both = np.hypot(half_a, half_b)
-            out[c] = {"estimator": str(ev.attrs.get("estimator", "samples")),
-                      "result": qa.tolist(), "reference": qb.tolist(), "deviation": dev.tolist(),
+            out[c] = {"estimator": m["estimators"][0], "result": m["result"],
+                      "reference": m["reference"], "deviation": m["deviation"],
                       "mcs_half": half_b.tolist(), "result_half": half_a.tolist(),
                       "combined_half": both.tolist(),
                       "within_mcs": (np.abs(dev) <= half_b).tolist(),

@@ -167,19 +167,15 @@ def index_path_maxima(names: Sequence[str], histories: Mapping[str, np.ndarray],
             return {n: indices.peak_over_passage(n, values[n]) for n in names}
         return maxima
 
+    # the features depend on the context through the contact geometry only (half_span, the
+    # wheel radius), which no random parameter changes (A183): one set for every group; the
+    # groups' static wheel loads enter the indices, evaluated per group on its paths
+    features = index_features(names, histories, context)
     if groups is None:
-        return path_functionals(GaussianBasis(index_features(names, histories, context),
-                                              probabilities, dtype=np.float32),
+        return path_functionals(GaussianBasis(features, probabilities, dtype=np.float32),
                                 maxima_of(context), n_paths, seed=seed, chunk=chunk)
-    groups = np.asarray(groups)
     contexts = list(group_contexts) if group_contexts is not None \
-        else [context] * (int(groups.max()) + 1)
-    features: dict[str, np.ndarray] = {}
-    for k, ctx in enumerate(contexts):  # each group's features with its own context
-        rows = groups == k
-        for key, x in index_features(names, {c: np.asarray(v)[rows] for c, v in
-                                             histories.items()}, ctx).items():
-            features.setdefault(key, np.empty((groups.size, x.shape[-1])))[rows] = x
+        else [context] * (int(np.max(groups)) + 1)
     return mixture_path_functionals(features, probabilities, groups,
                                     [maxima_of(ctx) for ctx in contexts], n_paths, seed=seed,
                                     chunk=chunk, dtype=np.float32)

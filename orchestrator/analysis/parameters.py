@@ -37,6 +37,7 @@ __all__ = [
     "PARAMETER_POINT_SETS",
     "DEFAULT_PARAMETER_POINTS",
     "JointPoints",
+    "parameter_design",
     "parameter_points",
     "product_points",
     "joint_points",
@@ -87,6 +88,24 @@ class JointPoints:
     groups: np.ndarray | None
     group_probabilities: np.ndarray | None
     n_irr: int
+
+    @property
+    def closure_groups(self) -> np.ndarray | None:
+        """The parameter point of each sample when each is a Gaussian process of its own (a
+        product design over a random irregularity), whose closures the maximum mixes; None
+        for a joint design or a smooth rail."""
+        return self.groups if self.design == "product" and self.n_irr > 0 else None
+
+
+def parameter_design(random: RandomParameters, k: int | None, name: str | None,
+                     default_k: int = DEFAULT_PARAMETER_POINTS) -> tuple[str, int]:
+    """The point set and ``K`` of the parameter points: the command line's (``name``, ``k``),
+    else the study's ``[random]`` ``parameter_point_set`` and ``parameter_points``, else
+    ``"grid"`` for one parameter and ``"sobol"`` for more, and ``default_k``."""
+    if k is None:
+        k = random.parameter_points if random.parameter_points is not None else default_k
+    name = name or random.parameter_point_set or ("grid" if random.n_dim == 1 else "sobol")
+    return name, k
 
 
 def parameter_points(name: str, k: int, d: int, seed: int | None = None

@@ -38,7 +38,7 @@ from ..engines.registry import engine_class
 from ..errors import StudyError
 from ..io.filelock import output_lock, temporary_path
 from ..io.results import ResultWriter, check_replaceable
-from .parameters import DEFAULT_PARAMETER_POINTS, mixture_moments
+from .parameters import mixture_moments, parameter_design
 from .parameters import parameter_points as parameter_point_set_of
 from .pem import PEM_ENGINE, PemOutcome, check_pem_request, pem_moments
 from .plan import DEFAULT_CHANNELS, resolve_channels
@@ -96,10 +96,7 @@ def run_pem_mixture(study: Study, *, out: str | Path, n_wavenumbers: int | None 
     """
     path = check_pem_request(study, out)
     random = study.random
-    name = parameter_point_set or random.parameter_point_set \
-        or ("grid" if random.n_dim == 1 else "sobol")
-    k = parameter_points if parameter_points is not None else random.parameter_points
-    k = DEFAULT_PARAMETER_POINTS if k is None else k
+    name, k = parameter_design(random, parameter_points, parameter_point_set)
     u, pu = parameter_point_set_of(name, k, random.n_dim, seed)
     names = resolve_channels(study, tuple(channels) if channels else DEFAULT_CHANNELS)
     study = study.with_overrides({"output.channels": names, "engine.name": PEM_ENGINE})

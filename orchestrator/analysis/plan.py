@@ -38,8 +38,8 @@ from ..fmi.vehicle_fmus import bridge_choice, vehicle_plan
 from ..io.filelock import check_output_folder
 from .budget import MEMORY_FRACTION, available_memory, check_budget, estimate, step_setting
 from .limits import channel_limits
-from .parameters import DEFAULT_PARAMETER_POINTS, JointPoints, joint_points, parameter_points, \
-    product_points
+from .parameters import DEFAULT_PARAMETER_POINTS, JointPoints, joint_points, parameter_design, \
+    parameter_points, product_points
 
 __all__ = [
     "DEFAULT_CHANNELS",
@@ -359,9 +359,7 @@ class StochasticPlan:
     def closure_groups(self) -> np.ndarray | None:
         """The samples' parameter points, whose Gaussian processes the closure mixes (a product
         design with random parameters and a random irregularity); None: one process."""
-        if self.joint is None or self.joint.design != "product" or self.joint.n_irr == 0:
-            return None
-        return self.joint.groups
+        return None if self.joint is None else self.joint.closure_groups
 
     def closure(self, name: str) -> bool:
         """Whether the channel's maximum is estimated by the Gaussian closure (a derived
@@ -572,12 +570,9 @@ def _plan_pdem_random(study: Study, *, out, n_points, point_set_name, seed, engi
                                              f"the {point_set_name!r} points are drawn in the "
                                              "joint dimensions")
     if product:
-        k = settings.parameter_points if settings.parameter_points is not None \
-            else random.parameter_points
-        k = (n_points if model is None and n_points is not None else DEFAULT_PARAMETER_POINTS) \
-            if k is None else k
-        pset = settings.parameter_point_set or random.parameter_point_set \
-            or ("grid" if random.n_dim == 1 else "sobol")
+        pset, k = parameter_design(
+            random, settings.parameter_points, settings.parameter_point_set,
+            n_points if model is None and n_points is not None else DEFAULT_PARAMETER_POINTS)
         u, pu = parameter_points(pset, k, random.n_dim, seed)
         if model is None:
             theta, pt = np.zeros((1, 0)), np.ones(1)
@@ -678,7 +673,7 @@ def _plan(study: Study, method: str, model, n: int, draw, *, out, engine: str | 
                                                      else study.random.n_dim)
     # the closure's choice does not depend on the point set (the control variate's does);
     # with random parameters it needs the product design's parameter points
-    mixture = joint is not None and joint.design == "product" and joint.n_irr > 0
+    mixture = joint is not None and joint.closure_groups is not None
     closure = _extreme_estimator(study, cls, method, settings.extreme,
                                  mixture=mixture) == "gaussian"
     index_channels = tuple(c for c in names if indices.is_index(c))
